@@ -1,0 +1,1 @@
+//! Mountain Car (stub, being written).

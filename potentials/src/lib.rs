@@ -1,0 +1,1 @@
+//! Potentials (stub, being written).

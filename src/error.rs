@@ -1,0 +1,231 @@
+//! Typed errors and the configuration diagnostics collector.
+//!
+//! Library code never panics on something a user controls: configuration
+//! problems are collected in a [`Diagnostics`] (so that *all* problems of a
+//! config are reported together, like a compiler does) and turned into a
+//! [`HordeError::Invalid`]; run-time problems (an action out of range, a NaN
+//! observation) are [`EnvError`] / [`FeatureError`].
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// One problem found in a configuration: the field path and what is wrong
+/// with it, including the allowed values.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ConfigIssue {
+    /// Dotted path of the offending field, e.g. `learner.gamma`.
+    pub field: String,
+    /// What is wrong and what would be accepted.
+    pub message: String,
+}
+
+impl fmt::Display for ConfigIssue {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "field `{}`: {}", self.field, self.message)
+    }
+}
+
+/// Collects configuration problems under a field-path prefix.
+///
+/// Implementations of the framework traits receive a `Diagnostics` already
+/// scoped to their own section (e.g. `learner`), so they name fields relative
+/// to themselves: `diag.in_range("gamma", self.gamma, 0.0, 1.0)` reports
+/// `learner.gamma`.
+#[derive(Debug, Default)]
+pub struct Diagnostics {
+    prefix: Vec<String>,
+    issues: Vec<ConfigIssue>,
+}
+
+impl Diagnostics {
+    /// An empty collector at the root of the config.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Runs `f` with `section` appended to the field path.
+    pub fn scoped<R>(&mut self, section: &str, f: impl FnOnce(&mut Self) -> R) -> R {
+        self.prefix.push(section.to_string());
+        let r = f(self);
+        self.prefix.pop();
+        r
+    }
+
+    fn path(&self, field: &str) -> String {
+        let mut p: Vec<&str> = self.prefix.iter().map(String::as_str).collect();
+        if !field.is_empty() {
+            p.push(field);
+        }
+        // `a.[3]` reads badly: glue index segments to their parent.
+        p.join(".").replace(".[", "[")
+    }
+
+    /// Records a problem with `field` (relative to the current scope).
+    pub fn push(&mut self, field: &str, message: impl Into<String>) {
+        let field = self.path(field);
+        self.issues.push(ConfigIssue {
+            field,
+            message: message.into(),
+        });
+    }
+
+    /// Checks `low <= value <= high` (and finiteness).
+    pub fn in_range(&mut self, field: &str, value: f64, low: f64, high: f64) {
+        if !(value.is_finite() && value >= low && value <= high) {
+            self.push(
+                field,
+                format!("{value} is outside the allowed range [{low}, {high}]"),
+            );
+        }
+    }
+
+    /// Checks `value > 0` (and finiteness).
+    pub fn positive(&mut self, field: &str, value: f64) {
+        if !(value.is_finite() && value > 0.0) {
+            self.push(
+                field,
+                format!("{value} is not allowed: must be a finite number > 0"),
+            );
+        }
+    }
+
+    /// Checks that `value` is finite.
+    pub fn finite(&mut self, field: &str, value: f64) {
+        if !value.is_finite() {
+            self.push(field, format!("{value} is not allowed: must be finite"));
+        }
+    }
+
+    /// Checks `value >= min` for a count.
+    pub fn at_least(&mut self, field: &str, value: usize, min: usize) {
+        if value < min {
+            self.push(field, format!("{value} is not allowed: must be >= {min}"));
+        }
+    }
+
+    /// Problems collected so far.
+    pub fn issues(&self) -> &[ConfigIssue] {
+        &self.issues
+    }
+
+    /// True when nothing was reported.
+    pub fn is_empty(&self) -> bool {
+        self.issues.is_empty()
+    }
+
+    /// `Ok(())` when empty, otherwise an [`HordeError::Invalid`] naming `source`.
+    pub fn into_result(self, source: &str) -> Result<(), HordeError> {
+        if self.issues.is_empty() {
+            Ok(())
+        } else {
+            Err(HordeError::Invalid {
+                origin: source.to_string(),
+                issues: self.issues,
+            })
+        }
+    }
+}
+
+/// Formats a list of issues one per line (used by [`HordeError::Invalid`]).
+fn list_issues(issues: &[ConfigIssue]) -> String {
+    issues
+        .iter()
+        .map(|i| format!("  - {i}"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// An error of the environment during a step.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum EnvError {
+    /// The action index is not one of the environment's actions.
+    #[error("action {action} is out of range: this environment has actions 0..{num_actions} (0 to {})", num_actions.saturating_sub(1))]
+    ActionOutOfRange {
+        /// The offending action.
+        action: usize,
+        /// How many actions the environment has.
+        num_actions: usize,
+    },
+    /// Any other environment-specific failure.
+    #[error("environment error: {0}")]
+    Other(String),
+}
+
+/// An error of a feature map on one observation.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum FeatureError {
+    /// The observation has a NaN (or otherwise non-finite) component.
+    #[error("observation component {dim} (`{name}`) is {value}: feature maps need finite inputs")]
+    NonFinite {
+        /// Dimension index.
+        dim: usize,
+        /// Dimension name.
+        name: String,
+        /// The value found.
+        value: f64,
+    },
+    /// The observation lies outside the bounds and the map was configured to reject it.
+    #[error("observation component {dim} (`{name}`) = {value} is outside [{low}, {high}] and `out_of_bounds = \"error\"`")]
+    OutOfBounds {
+        /// Dimension index.
+        dim: usize,
+        /// Dimension name.
+        name: String,
+        /// The value found.
+        value: f64,
+        /// Lower bound.
+        low: f64,
+        /// Upper bound.
+        high: f64,
+    },
+    /// The observation has the wrong number of components.
+    #[error("observation has {got} components, the feature map expects {expected}")]
+    WrongLength {
+        /// Components received.
+        got: usize,
+        /// Components expected.
+        expected: usize,
+    },
+}
+
+/// The library's error type.
+#[derive(Debug, thiserror::Error)]
+pub enum HordeError {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A config file could not be parsed (syntax, unknown `type`, misspelt field).
+    #[error("{source_name}: {message}")]
+    Parse {
+        /// File name (or `<string>`).
+        source_name: String,
+        /// The parser's message, with line and column.
+        message: String,
+    },
+    /// A config parsed but has invalid values; every problem is listed.
+    #[error("{origin}: invalid configuration ({} problem{}):\n{}", issues.len(), if issues.len() == 1 { "" } else { "s" }, list_issues(issues))]
+    Invalid {
+        /// File name (or `<string>`).
+        origin: String,
+        /// Every problem found.
+        issues: Vec<ConfigIssue>,
+    },
+    /// The environment failed during a step.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// A feature map rejected an observation.
+    #[error(transparent)]
+    Feature(#[from] FeatureError),
+    /// A results folder is inconsistent with the run being asked for.
+    #[error("{0}")]
+    Results(String),
+}
+
+/// Shorthand for `Result<T, HordeError>`.
+pub type Result<T, E = HordeError> = std::result::Result<T, E>;

@@ -1,0 +1,4 @@
+//! Tabular features (stub, being written).
+/// Stub.
+#[derive(Debug)]
+pub struct Tabular;

@@ -1,0 +1,4 @@
+//! GQ(λ) (stub, being written).
+/// Stub.
+#[derive(Debug)]
+pub struct GqLambda;

@@ -1,0 +1,223 @@
+//! The [`OffPolicyLearner`] trait and its implementations.
+//!
+//! One learner value owns **every demon** that shares its hyper-parameters
+//! (the paper shares α, β, γ, λ among all demons). Per step it receives the
+//! features of the transition once, the behaviour probability once, and one
+//! reward per demon: only the reward differs between demons. This is what
+//! makes a Horde cheap, and it leaves an implementation free to lay out the
+//! weights of all demons together (feature-major) for a batched fast path.
+//!
+//! Implementations:
+//! - [`GqLambda`] (`type = "gq_lambda"`): Greedy-GQ(λ), Maei & Sutton (2010),
+//!   as used by the paper;
+//! - [`Tdc`] (`type = "tdc"`): the control form of TDC (Sutton et al. 2009) =
+//!   Greedy-GQ without traces (Maei et al. 2010);
+//! - [`QLambda`] (`type = "q_lambda"`): Watkins' Q(λ), the familiar
+//!   non-gradient baseline (it may diverge off-policy under function
+//!   approximation, e.g. on Baird's counterexample).
+//!
+//! The prediction (policy-evaluation) forms used to check the algorithms
+//! against closed-form fixpoints live in [`prediction`].
+
+mod gq;
+mod qlambda;
+mod tdc;
+
+pub mod prediction;
+
+pub use gq::GqLambda;
+pub use qlambda::{QLambda, TraceKind};
+pub use tdc::Tdc;
+
+use crate::error::Diagnostics;
+use serde::{Deserialize, Serialize};
+use std::fmt::Debug;
+
+/// Sizes a learner is initialised with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LearnerShape {
+    /// State features per action block (the feature map's `num_features`).
+    pub num_features: usize,
+    /// Active state features per observation (the feature map's `num_active`).
+    pub num_active: usize,
+    /// Number of actions (weight blocks).
+    pub num_actions: usize,
+    /// Number of demons (independent weight vectors).
+    pub num_demons: usize,
+}
+
+/// One transition as every demon sees it.
+#[derive(Clone, Copy, Debug)]
+pub struct Transition<'a> {
+    /// Active state features of `s` (length `num_active`).
+    pub active: &'a [usize],
+    /// The action the behaviour policy took.
+    pub action: usize,
+    /// `b(a|s)`, the behaviour policy's probability of `action` (> 0).
+    pub behaviour_prob: f64,
+    /// One reward per demon (already shaped).
+    pub rewards: &'a [f64],
+    /// Active state features of `s'` (ignored when `terminal`).
+    pub next_active: &'a [usize],
+    /// `s'` is terminal: no bootstrapping, `φ̄' = 0`.
+    pub terminal: bool,
+}
+
+/// An off-policy learner of greedy-policy action values for many demons.
+///
+/// # Contract
+///
+/// - `init` is called once with the sizes before any other method except
+///   `validate` and `gamma`; it allocates zeroed weights;
+/// - `start_episode` clears eligibility traces (called at every episode
+///   start, including after a truncation);
+/// - `update` learns from one transition for every demon; the target policy
+///   is greedy with respect to each demon's own current `Q`;
+/// - `q_values` writes `Q_d(s, ·)` for the active features of `s` into `out`
+///   (length `num_actions`), summing the active weights in the order given
+///   (tiling order), so that every code path that must agree bit for bit does;
+/// - nothing panics for inputs that satisfy these sizes.
+#[typetag::serde(tag = "type")]
+pub trait OffPolicyLearner: Send + Sync + Debug + dyn_clone::DynClone {
+    /// Reports invalid hyper-parameters (fields relative to `learner`).
+    fn validate(&self, diag: &mut Diagnostics);
+
+    /// The discount factor γ (shaping uses it too: `F = γΦ(s') − Φ(s)`).
+    fn gamma(&self) -> f64;
+
+    /// Allocates zeroed weights for `shape`.
+    fn init(&mut self, shape: LearnerShape);
+
+    /// Clears eligibility traces.
+    fn start_episode(&mut self);
+
+    /// Learns from one transition, for every demon.
+    fn update(&mut self, t: &Transition<'_>);
+
+    /// Writes `Q_demon(s, a)` for every action `a` into `out`.
+    fn q_values(&self, demon: usize, active: &[usize], out: &mut [f64]);
+
+    /// Writes every demon's `Q(s, ·)` into `out` (demons × actions,
+    /// row-major). The default calls [`Self::q_values`] per demon.
+    fn q_all(&self, active: &[usize], num_actions: usize, out: &mut [f64]) {
+        for (d, row) in out.chunks_exact_mut(num_actions).enumerate() {
+            self.q_values(d, active, row);
+        }
+    }
+
+    /// The primary weight vector θ of `demon`, action-major
+    /// (`θ[a * num_features + i]`). For tests and diagnostics, not the hot path.
+    fn theta(&self, demon: usize) -> Vec<f64>;
+}
+
+dyn_clone::clone_trait_object!(OffPolicyLearner);
+
+/// How the configured step sizes α and β relate to the per-weight step.
+///
+/// With tile coding, `num_active` weights move on every update, so a
+/// per-weight step of α moves `Q` by about `num_active · α`. The paper's
+/// Mountain Car parameters (α = 0.1, β = 0.0001, 10 tilings) are those of
+/// RLPark's Greedy-GQ Mountain Car test, which divides both by the number of
+/// active features; with α = 0.1 per weight every learner fails. So the
+/// default is [`StepSizes::PerActiveFeature`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepSizes {
+    /// Per-weight step = configured / `num_active` (the default).
+    #[default]
+    PerActiveFeature,
+    /// Per-weight step = configured.
+    PerWeight,
+}
+
+impl StepSizes {
+    /// The per-weight step for a configured step `value`.
+    pub fn per_weight(self, value: f64, num_active: usize) -> f64 {
+        match self {
+            StepSizes::PerActiveFeature => value / num_active.max(1) as f64,
+            StepSizes::PerWeight => value,
+        }
+    }
+}
+
+/// How a demon's greedy target policy treats exactly tied action values.
+///
+/// Early in learning many `Q` values are exactly equal (weights still zero),
+/// so this choice decides `ρ = π(a|s)/b(a|s)` and `φ̄'` on many steps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GreedyTies {
+    /// π is uniform over the `k` tied maximising actions: `π(a|s) = 1/k` for
+    /// each of them, `φ̄'` is the mean of their features (the default).
+    #[default]
+    Uniform,
+    /// π picks the first (lowest-index) maximising action, as RLPark does.
+    First,
+}
+
+/// The greedy target policy's view of `q`: returns `(k, first)` where `k` is
+/// the number of actions tied at the maximum and `first` the lowest of them,
+/// and writes `π(a)` for every action into `pi` (for the given tie rule).
+#[inline]
+pub fn greedy_policy(q: &[f64], ties: GreedyTies, pi: &mut [f64]) -> (usize, usize) {
+    let mut best = f64::NEG_INFINITY;
+    let mut first = 0;
+    let mut k = 0;
+    for (a, &v) in q.iter().enumerate() {
+        if v > best {
+            best = v;
+            first = a;
+            k = 1;
+        } else if v == best {
+            k += 1;
+        }
+    }
+    match ties {
+        GreedyTies::Uniform => {
+            let p = 1.0 / k.max(1) as f64;
+            for (a, slot) in pi.iter_mut().enumerate() {
+                *slot = if q[a] == best { p } else { 0.0 };
+            }
+        }
+        GreedyTies::First => {
+            for (a, slot) in pi.iter_mut().enumerate() {
+                *slot = if a == first { 1.0 } else { 0.0 };
+            }
+        }
+    }
+    (k, first)
+}
+
+/// Validates the hyper-parameters every learner shares.
+pub(crate) fn validate_common(
+    diag: &mut Diagnostics,
+    alpha: f64,
+    gamma: f64,
+    lambda: Option<f64>,
+    beta: Option<f64>,
+) {
+    diag.positive("alpha", alpha);
+    diag.in_range("gamma", gamma, 0.0, 1.0);
+    if let Some(l) = lambda {
+        diag.in_range("lambda", l, 0.0, 1.0);
+    }
+    if let Some(b) = beta {
+        diag.positive("beta", b);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn greedy_policy_ties() {
+        let mut pi = [0.0; 3];
+        assert_eq!(greedy_policy(&[1.0, 3.0, 3.0], GreedyTies::Uniform, &mut pi), (2, 1));
+        assert_eq!(pi, [0.0, 0.5, 0.5]);
+        assert_eq!(greedy_policy(&[1.0, 3.0, 3.0], GreedyTies::First, &mut pi), (2, 1));
+        assert_eq!(pi, [0.0, 1.0, 0.0]);
+        greedy_policy(&[0.0, 0.0, 0.0], GreedyTies::Uniform, &mut pi);
+        assert_eq!(pi, [1.0 / 3.0; 3]);
+    }
+}

@@ -1,0 +1,1 @@
+//! Prediction forms (stub, being written).

@@ -1,0 +1,7 @@
+//! Q(lambda) (stub, being written).
+/// Stub.
+#[derive(Debug)]
+pub struct QLambda;
+/// Stub.
+#[derive(Debug)]
+pub enum TraceKind {}

@@ -1,0 +1,4 @@
+//! TDC (stub, being written).
+/// Stub.
+#[derive(Debug)]
+pub struct Tdc;

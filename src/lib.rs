@@ -1,0 +1,74 @@
+//! # horde
+//!
+//! Off-policy reward shaping with ensembles (Harutyunyan, Brys, Vrancx &
+//! Nowé, 2015) as a framework: a **Horde** of off-policy learners (*demons*,
+//! Greedy-GQ(λ) by default) learns one task from one stream of experience
+//! produced by a fixed behaviour policy; each demon sees the task's reward
+//! plus a different potential-based shaping `c·(γΦ(s') − Φ(s))`; ensembles of
+//! demons act by **voting**.
+//!
+//! The five plugin points are object-safe traits registered with typetag, so
+//! an experiment is a config file naming implementations by `type`:
+//!
+//! | trait | implementations here | in plugin crates |
+//! |---|---|---|
+//! | [`Environment`] | – | `horde-mountain-car` |
+//! | [`FeatureMap`] | [`features::TileCoder`], [`features::HashingTileCoder`], [`features::Tabular`] | |
+//! | [`Potential`] | – | `horde-potentials` |
+//! | [`OffPolicyLearner`] | [`learner::GqLambda`], [`learner::Tdc`], [`learner::QLambda`] | |
+//! | [`VotingRule`] | [`voting::Majority`], [`voting::Rank`] | |
+//!
+//! The core crate never depends on a plugin; a binary links the plugins it
+//! wants (the `horde` CLI links all of them).
+//!
+//! ## The data path of one learning step
+//!
+//! ```text
+//! behaviour b ──a──▶ Environment::step ──(s', r, terminal)──┐
+//!                    FeatureMap::active(s')   x' once, shared by every demon
+//!                    Potential::value(s')     Φᵢ(s') once per potential
+//!                    rewards[d] = r + c_d·(γΦ_d(s') − Φ_d(s))
+//!                    OffPolicyLearner::update(x, a, b(a|s), rewards, x', terminal)
+//! ```
+
+#![warn(missing_docs)]
+
+pub mod behaviour;
+pub mod config;
+pub mod env;
+pub mod error;
+pub mod experiment;
+pub mod features;
+pub mod horde;
+pub mod learner;
+pub mod potential;
+pub mod results;
+pub mod rng;
+pub mod space;
+pub mod voting;
+
+pub use behaviour::BehaviourPolicy;
+pub use env::{Environment, StepOutcome};
+pub use error::{Diagnostics, HordeError};
+pub use features::FeatureMap;
+pub use learner::OffPolicyLearner;
+pub use potential::Potential;
+pub use voting::VotingRule;
+
+// Re-exported so that plugin crates and users register implementations with
+// the same versions the core uses.
+pub use rand;
+pub use serde;
+pub use typetag;
+
+/// Everything an implementer of a plugin usually needs.
+pub mod prelude {
+    pub use crate::behaviour::BehaviourPolicy;
+    pub use crate::env::{check_action, Environment, StepOutcome};
+    pub use crate::error::{Diagnostics, EnvError, FeatureError, HordeError};
+    pub use crate::features::FeatureMap;
+    pub use crate::learner::{LearnerShape, OffPolicyLearner, Transition};
+    pub use crate::potential::Potential;
+    pub use crate::space::{Dimension, ObservationSpace};
+    pub use crate::voting::VotingRule;
+}
