@@ -1,1 +1,327 @@
-//! placeholder
+//! Running experiments: independent runs, evaluation, parallelism, results.
+//!
+//! A run learns for `protocol.episodes` episodes from the behaviour policy's
+//! stream; after every `evaluate_every` episodes it evaluates each demon's
+//! greedy policy and each ensemble once from the start state, without
+//! learning, on a separate copy of the environment and with its own random
+//! stream (so evaluating more policies never changes what the demons learn).
+//! A policy's *return* is the sum of the task's unshaped rewards.
+//!
+//! Runs are independent and seeded from `(seed, run index)`: results do not
+//! depend on the number of threads or on which thread ran which run.
+
+use crate::config::ExperimentConfig;
+use crate::env::Environment;
+use crate::error::{HordeError, Result};
+use crate::horde::{Demon, Ensemble, Horde, PolicyRef};
+use crate::potential::Potential;
+use crate::rng::{run_rng, Stream};
+use crate::space::ObservationSpace;
+use rand::Rng;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc;
+
+/// Whether a policy is a demon's greedy policy or an ensemble's vote.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyKind {
+    /// A demon's greedy policy.
+    Demon,
+    /// An ensemble's vote.
+    Ensemble,
+}
+
+/// One evaluation of one policy in one run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Evaluation {
+    /// Learning episodes completed before the evaluation.
+    pub episode: usize,
+    /// Index into [`Experiment::policies`].
+    pub policy: usize,
+    /// Sum of unshaped rewards of the evaluation episode.
+    pub ret: f64,
+    /// Steps of the evaluation episode.
+    pub steps: usize,
+}
+
+/// Everything one run produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunResult {
+    /// The run index.
+    pub run: usize,
+    /// Every evaluation, ordered by episode then policy.
+    pub evaluations: Vec<Evaluation>,
+    /// Learning transitions processed (environment steps while learning).
+    pub learning_steps: u64,
+}
+
+/// A validated, runnable experiment (see [`ExperimentConfig::build`]).
+#[derive(Debug)]
+pub struct Experiment {
+    config: ExperimentConfig,
+    space: ObservationSpace,
+    num_actions: usize,
+    demons: Vec<Demon>,
+    potentials: Vec<Box<dyn Potential>>,
+    ensembles: Vec<Ensemble>,
+    policies: Vec<(String, PolicyKind)>,
+}
+
+impl Experiment {
+    pub(crate) fn new(
+        config: ExperimentConfig,
+        space: ObservationSpace,
+        num_actions: usize,
+        demon_list: Vec<(String, Option<String>, f64)>,
+        members: Vec<Vec<usize>>,
+    ) -> Result<Self> {
+        // Only potentials some demon uses are evaluated per step.
+        let mut used: Vec<String> = Vec::new();
+        let mut demons = Vec::with_capacity(demon_list.len());
+        for (name, potential, scale) in demon_list {
+            let potential = potential.map(|p| match used.iter().position(|u| *u == p) {
+                Some(i) => i,
+                None => {
+                    used.push(p);
+                    used.len() - 1
+                }
+            });
+            demons.push(Demon {
+                name,
+                potential,
+                scale,
+            });
+        }
+        let mut potentials = Vec::with_capacity(used.len());
+        for name in &used {
+            match config.potentials.get(name) {
+                Some(p) => potentials.push(p.clone()),
+                None => {
+                    return Err(HordeError::Results(format!(
+                        "internal: potential `{name}` vanished after validation"
+                    )))
+                }
+            }
+        }
+        let ensembles: Vec<Ensemble> = config
+            .ensembles
+            .iter()
+            .zip(members)
+            .map(|(e, m)| Ensemble {
+                name: e.name.clone(),
+                members: m,
+                rule: e.voting.clone(),
+            })
+            .collect();
+        let mut policies: Vec<(String, PolicyKind)> = demons
+            .iter()
+            .map(|d| (d.name.clone(), PolicyKind::Demon))
+            .collect();
+        policies.extend(
+            ensembles
+                .iter()
+                .map(|e| (e.name.clone(), PolicyKind::Ensemble)),
+        );
+        Ok(Self {
+            config,
+            space,
+            num_actions,
+            demons,
+            potentials,
+            ensembles,
+            policies,
+        })
+    }
+
+    /// The (validated, bound) configuration.
+    pub fn config(&self) -> &ExperimentConfig {
+        &self.config
+    }
+
+    /// The environment's observation space.
+    pub fn observation_space(&self) -> &ObservationSpace {
+        &self.space
+    }
+
+    /// The demons, in policy order.
+    pub fn demons(&self) -> &[Demon] {
+        &self.demons
+    }
+
+    /// The ensembles.
+    pub fn ensembles(&self) -> &[Ensemble] {
+        &self.ensembles
+    }
+
+    /// Every evaluated policy: the demons, then the ensembles.
+    pub fn policies(&self) -> &[(String, PolicyKind)] {
+        &self.policies
+    }
+
+    /// Index of the policy called `name`.
+    pub fn policy_index(&self, name: &str) -> Option<usize> {
+        self.policies.iter().position(|(n, _)| n == name)
+    }
+
+    /// A fresh Horde for one run (zero weights).
+    pub fn new_horde(&self) -> Horde {
+        Horde::new(
+            self.config.features.clone(),
+            self.config.learner.clone(),
+            self.potentials.clone(),
+            self.demons.clone(),
+            self.ensembles.clone(),
+            self.config.shaping.terminal_potential,
+            self.num_actions,
+        )
+    }
+
+    /// Performs run `run` (deterministic in `(seed, run)`).
+    pub fn run(&self, run: usize) -> Result<RunResult> {
+        let seed = self.config.seed;
+        let protocol = &self.config.protocol;
+        let mut env = self.config.environment.clone();
+        let mut eval_env = self.config.environment.clone();
+        let mut horde = self.new_horde();
+        let behaviour = self.config.behaviour.as_ref();
+        let mut beh_rng = run_rng(seed, run as u64, Stream::Behaviour);
+        let mut env_rng = run_rng(seed, run as u64, Stream::Environment);
+        let mut eval_rng = run_rng(seed, run as u64, Stream::Evaluation);
+        let dim = self.space.len();
+        let mut obs = vec![0.0; dim];
+        let mut next = vec![0.0; dim];
+        let schedule = protocol.evaluation_episodes();
+        let mut evaluations = Vec::with_capacity(schedule.len() * self.policies.len());
+        let mut learning_steps = 0u64;
+        let na = self.num_actions;
+        let mut sched = schedule.iter().peekable();
+        if sched.peek() == Some(&&0) {
+            sched.next();
+            self.evaluate_all(&mut horde, &mut eval_env, &mut eval_rng, 0, &mut evaluations)?;
+        }
+        for episode in 1..=protocol.episodes {
+            env.reset(&mut env_rng, &mut obs);
+            horde.begin_episode(&obs)?;
+            for _ in 0..protocol.max_steps {
+                let (a, p) = behaviour.act(&obs, na, &mut beh_rng);
+                let out = env.step(a, &mut env_rng, &mut next)?;
+                horde.learn(a, p, out.reward, &next, out.terminated)?;
+                learning_steps += 1;
+                if out.terminated {
+                    break;
+                }
+                std::mem::swap(&mut obs, &mut next);
+            }
+            if sched.peek() == Some(&&episode) {
+                sched.next();
+                self.evaluate_all(&mut horde, &mut eval_env, &mut eval_rng, episode, &mut evaluations)?;
+            }
+        }
+        Ok(RunResult {
+            run,
+            evaluations,
+            learning_steps,
+        })
+    }
+
+    fn evaluate_all(
+        &self,
+        horde: &mut Horde,
+        env: &mut Box<dyn Environment>,
+        rng: &mut dyn Rng,
+        episode: usize,
+        out: &mut Vec<Evaluation>,
+    ) -> Result<()> {
+        for (i, (_, kind)) in self.policies.iter().enumerate() {
+            let policy = match kind {
+                PolicyKind::Demon => PolicyRef::Demon(i),
+                PolicyKind::Ensemble => PolicyRef::Ensemble(i - self.demons.len()),
+            };
+            let (ret, steps) = self.evaluate(horde, env.as_mut(), policy, rng)?;
+            out.push(Evaluation {
+                episode,
+                policy: i,
+                ret,
+                steps,
+            });
+        }
+        Ok(())
+    }
+
+    /// Runs `policy` once from the start state without learning, for at most
+    /// `protocol.max_steps` steps; returns (sum of rewards, steps).
+    pub fn evaluate(
+        &self,
+        horde: &mut Horde,
+        env: &mut dyn Environment,
+        policy: PolicyRef,
+        rng: &mut dyn Rng,
+    ) -> Result<(f64, usize)> {
+        let mut obs = vec![0.0; self.space.len()];
+        env.reset(rng, &mut obs);
+        let mut ret = 0.0;
+        let mut steps = 0;
+        while steps < self.config.protocol.max_steps {
+            let a = horde.act(policy, &obs, rng)?;
+            let out = env.step(a, rng, &mut obs)?;
+            ret += out.reward;
+            steps += 1;
+            if out.terminated {
+                break;
+            }
+        }
+        Ok((ret, steps))
+    }
+
+    /// Performs the runs `runs` on `threads` worker threads, handing each
+    /// finished run to `on_result` (on the calling thread, in completion
+    /// order). Stops at the first error (of a run or of `on_result`).
+    pub fn run_many(
+        &self,
+        runs: &[usize],
+        threads: usize,
+        on_result: &mut dyn FnMut(RunResult) -> Result<()>,
+    ) -> Result<()> {
+        let threads = threads.max(1).min(runs.len().max(1));
+        let next = AtomicUsize::new(0);
+        let stop = AtomicBool::new(false);
+        std::thread::scope(|scope| {
+            let (tx, rx) = mpsc::channel::<Result<RunResult>>();
+            for _ in 0..threads {
+                let tx = tx.clone();
+                let next = &next;
+                let stop = &stop;
+                scope.spawn(move || loop {
+                    if stop.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&run) = runs.get(i) else { break };
+                    let r = self.run(run);
+                    let failed = r.is_err();
+                    if tx.send(r).is_err() || failed {
+                        break;
+                    }
+                });
+            }
+            drop(tx);
+            let mut first_err = None;
+            for r in rx {
+                if first_err.is_some() {
+                    continue;
+                }
+                match r.and_then(&mut *on_result) {
+                    Ok(()) => {}
+                    Err(e) => {
+                        stop.store(true, Ordering::Relaxed);
+                        first_err = Some(e);
+                    }
+                }
+            }
+            match first_err {
+                Some(e) => Err(e),
+                None => Ok(()),
+            }
+        })
+    }
+}

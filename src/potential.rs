@@ -89,7 +89,7 @@ mod tests {
     #[test]
     fn shaped_return_telescopes() {
         let phis = [0.3, -1.2, 2.5, 0.7, 4.0];
-        let gamma = 0.9;
+        let gamma: f64 = 0.9;
         let mut sum = 0.0;
         for t in 0..phis.len() - 1 {
             sum += gamma.powi(t as i32)

@@ -1,1 +1,296 @@
-fn main() {}
+//! `horde`: the command line of the horde framework.
+//!
+//! - `horde run CONFIG [--runs N] [--out DIR] [--threads N]` runs an
+//!   experiment and writes `DIR/curves.csv`, `DIR/summary.json`,
+//!   `DIR/config.toml` and `DIR/meta.json`;
+//! - `horde rollout --env CONFIG --actions 0,2,1,… [--seed N]` replays an
+//!   action sequence and prints the trajectory as CSV;
+//! - `horde check CONFIG` validates a config and lists its demons and
+//!   ensembles.
+//!
+//! This binary links every plugin crate of the workspace, so every
+//! registered `type` is available to configs.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use horde::config::{load_environment, ExperimentConfig};
+use horde::experiment::{Experiment, RunResult};
+use horde::results::ResultsDir;
+use horde::rng::{run_rng, Stream};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+// Name every plugin crate: typetag registrations of an unnamed crate are not
+// linked, and its types would vanish from configs ("unknown variant").
+use horde_mountain_car as _;
+use horde_potentials as _;
+
+#[derive(Debug, Parser)]
+#[command(name = "horde", version, about = "Off-policy reward shaping with ensembles: a Horde of demons")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run an experiment config and write its results folder.
+    Run {
+        /// The experiment config (TOML, or JSON with a .json extension).
+        config: PathBuf,
+        /// Number of runs (overrides `protocol.runs`; runs 0..N are the
+        /// same runs whatever N is).
+        #[arg(long)]
+        runs: Option<usize>,
+        /// Results folder (default: results/<config name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: the number of cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Overwrite an existing results folder.
+        #[arg(long)]
+        force: bool,
+        /// No progress bar or summary table.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Replay an action sequence and print the trajectory as CSV.
+    Rollout {
+        /// An experiment config (its [environment] is used) or an
+        /// environment-only config (top-level `type = ...`).
+        #[arg(long)]
+        env: PathBuf,
+        /// Comma-separated action indices, e.g. 0,2,1.
+        #[arg(long, value_delimiter = ',', num_args = 1..)]
+        actions: Vec<usize>,
+        /// Seed of the environment's random stream (that of run 0 of an
+        /// experiment with this seed).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Step limit (reported as truncation); default: the experiment's
+        /// `protocol.max_steps` if the file has one, else none.
+        #[arg(long)]
+        max_steps: Option<usize>,
+    },
+    /// Validate a config and list its demons and ensembles.
+    Check {
+        /// The experiment config.
+        config: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run {
+            config,
+            runs,
+            out,
+            threads,
+            force,
+            quiet,
+        } => cmd_run(&config, runs, out, threads, force, quiet),
+        Command::Rollout {
+            env,
+            actions,
+            seed,
+            max_steps,
+        } => cmd_rollout(&env, &actions, seed, max_steps),
+        Command::Check { config } => cmd_check(&config),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn load(path: &Path) -> Result<(Experiment, String)> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read the config file {}", path.display()))?;
+    let origin = path.display().to_string();
+    let cfg = if path.extension().is_some_and(|e| e == "json") {
+        ExperimentConfig::from_json_str(&text, &origin)?
+    } else {
+        ExperimentConfig::from_toml_str(&text, &origin)?
+    };
+    Ok((cfg.build(&origin)?, text))
+}
+
+fn cmd_check(path: &Path) -> Result<()> {
+    let (exp, _) = load(path)?;
+    let cfg = exp.config();
+    println!("{}: ok", path.display());
+    println!(
+        "  {} demons, {} ensembles, {} state features x {} actions, {} runs x {} episodes",
+        exp.demons().len(),
+        exp.ensembles().len(),
+        cfg.features.num_features(),
+        cfg.environment.num_actions(),
+        cfg.protocol.runs,
+        cfg.protocol.episodes
+    );
+    for d in exp.demons() {
+        println!("  demon    {:<16} scale {}", d.name, d.scale);
+    }
+    for e in exp.ensembles() {
+        let names: Vec<&str> = e.members.iter().map(|&m| exp.demons()[m].name.as_str()).collect();
+        println!("  ensemble {:<16} {:?} over [{}]", e.name, e.rule, names.join(", "));
+    }
+    Ok(())
+}
+
+fn cmd_run(
+    path: &Path,
+    runs: Option<usize>,
+    out: Option<PathBuf>,
+    threads: Option<usize>,
+    force: bool,
+    quiet: bool,
+) -> Result<()> {
+    let (exp, text) = load(path)?;
+    let n_runs = runs.unwrap_or(exp.config().protocol.runs);
+    if n_runs == 0 {
+        bail!("--runs 0: at least one run is needed");
+    }
+    let out = out.unwrap_or_else(|| {
+        let stem = exp
+            .config()
+            .name
+            .clone()
+            .or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()))
+            .unwrap_or_else(|| "experiment".into());
+        PathBuf::from("results").join(stem)
+    });
+    if out.join("curves.csv").exists() && !force {
+        bail!(
+            "{} already holds results (curves.csv); pass --force to overwrite them, or choose another --out",
+            out.display()
+        );
+    }
+    let threads = threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let mut dir = ResultsDir::create(&out, &text)
+        .with_context(|| format!("cannot create the results folder {}", out.display()))?;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(n_runs as u64);
+        b.set_style(
+            ProgressStyle::with_template("{spinner} [{elapsed_precise} < {eta_precise}] {bar:40} {pos}/{len} runs {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let start = Instant::now();
+    let run_ids: Vec<usize> = (0..n_runs).collect();
+    let mut results: Vec<RunResult> = Vec::with_capacity(n_runs);
+    let mut steps = 0u64;
+    exp.run_many(&run_ids, threads, &mut |r| {
+        dir.append(&exp, &r)?;
+        steps += r.learning_steps;
+        results.push(r);
+        bar.inc(1);
+        Ok(())
+    })
+    .with_context(|| format!("running {}", path.display()))?;
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    let demon_updates = steps as f64 * exp.demons().len() as f64;
+    let meta = serde_json::json!({
+        "horde_version": env!("CARGO_PKG_VERSION"),
+        "config": path.display().to_string(),
+        "runs": n_runs,
+        "threads": threads,
+        "wall_time_s": wall,
+        "learning_steps": steps,
+        "demon_updates": demon_updates,
+        "demon_updates_per_s": demon_updates / wall.max(1e-9),
+    });
+    let summary = dir.finish(&exp, &mut results, &meta)?;
+    if !quiet {
+        println!(
+            "{} runs in {:.1} s on {} threads ({:.2e} demon-updates/s); results in {}",
+            n_runs,
+            wall,
+            threads,
+            demon_updates / wall.max(1e-9),
+            out.display()
+        );
+        println!("{:<18} {:>9} {:>22} {:>22}", "policy", "kind", "mean return ± sd", "final return ± sd");
+        for p in &summary.policies {
+            println!(
+                "{:<18} {:>9} {:>13.1} ± {:<7.1} {:>13.1} ± {:<7.1}",
+                p.policy,
+                format!("{:?}", p.kind).to_lowercase(),
+                p.mean,
+                p.std,
+                p.final_mean,
+                p.final_std
+            );
+        }
+    }
+    Ok(())
+}
+
+fn cmd_rollout(path: &Path, actions: &[usize], seed: u64, max_steps: Option<usize>) -> Result<()> {
+    let mut env = load_environment(path)?;
+    let max_steps = match max_steps {
+        Some(m) => Some(m),
+        None => std::fs::read_to_string(path)
+            .ok()
+            .and_then(|t| t.parse::<horde::config::TomlTable>().ok())
+            .and_then(|t| t.get("protocol")?.get("max_steps")?.as_integer())
+            .map(|m| m.max(0) as usize),
+    };
+    let space = env.observation_space();
+    let n = env.num_actions();
+    for (i, &a) in actions.iter().enumerate() {
+        if a >= n {
+            bail!(
+                "--actions: entry {} is {a}, but {} has actions 0..={} (allowed: {})",
+                i + 1,
+                path.display(),
+                n.saturating_sub(1),
+                (0..n).map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
+            );
+        }
+    }
+    let mut rng = run_rng(seed, 0, Stream::Environment);
+    let mut obs = vec![0.0; space.len()];
+    env.reset(&mut rng, &mut obs);
+    let names: Vec<&str> = space.dims().iter().map(|d| d.name.as_str()).collect();
+    let mut out = String::new();
+    out.push_str(&format!("step,action,reward,terminated,truncated,{}\n", names.join(",")));
+    let fmt_obs = |o: &[f64]| o.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(",");
+    out.push_str(&format!("0,,,false,false,{}\n", fmt_obs(&obs)));
+    for (t, &a) in actions.iter().enumerate() {
+        let step = t + 1;
+        let o = env.step(a, &mut rng, &mut obs)?;
+        let truncated = !o.terminated && max_steps.is_some_and(|m| step >= m);
+        out.push_str(&format!(
+            "{step},{a},{},{},{truncated},{}\n",
+            o.reward,
+            o.terminated,
+            fmt_obs(&obs)
+        ));
+        if o.terminated || truncated {
+            if step < actions.len() {
+                eprintln!(
+                    "note: the episode {} at step {step}; the remaining {} action(s) were not applied",
+                    if o.terminated { "terminated" } else { "was truncated" },
+                    actions.len() - step
+                );
+            }
+            break;
+        }
+    }
+    print!("{out}");
+    Ok(())
+}

@@ -1,0 +1,121 @@
+//! Bad input gives one clear error naming the source, the field and what
+//! is allowed; never a panic.
+
+use horde::config::ExperimentConfig;
+use horde::error::HordeError;
+
+const GOOD: &str = r#"
+seed = 1
+[environment]
+type = "mountain_car"
+[features]
+type = "tile_coder"
+tilings = 4
+tiles = [4, 4]
+[learner]
+type = "gq_lambda"
+alpha = 0.1
+beta = 0.001
+gamma = 0.99
+lambda = 0.4
+[potentials.height]
+type = "height"
+[[demons]]
+name = "base"
+[[demons]]
+name = "d2"
+potential = "height"
+scale = 10.0
+[[ensembles]]
+name = "E"
+demons = ["*"]
+voting = { type = "majority" }
+[protocol]
+runs = 1
+episodes = 2
+evaluate_every = 1
+max_steps = 50
+"#;
+
+fn error_of(text: &str) -> String {
+    match ExperimentConfig::from_toml_str(text, "bad.toml").and_then(|c| c.build("bad.toml")) {
+        Ok(_) => panic!("expected an error for:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn assert_mentions(msg: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(msg.contains(p), "error message lacks `{p}`:\n{msg}");
+    }
+}
+
+#[test]
+fn the_good_config_is_accepted() {
+    let exp = ExperimentConfig::from_toml_str(GOOD, "good.toml")
+        .and_then(|c| c.build("good.toml"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(exp.policies().len(), 3);
+}
+
+#[test]
+fn unknown_type() {
+    let msg = error_of(&GOOD.replace("type = \"gq_lambda\"", "type = \"gq_lamda\""));
+    assert_mentions(&msg, &["bad.toml", "gq_lamda", "gq_lambda", "tdc", "q_lambda"]);
+}
+
+#[test]
+fn misspelt_field() {
+    let msg = error_of(&GOOD.replace("alpha = 0.1", "alpah = 0.1"));
+    assert_mentions(&msg, &["bad.toml", "alpah", "alpha"]);
+    let msg = error_of(&GOOD.replace("seed = 1", "seed = 1\nsed = 2"));
+    assert_mentions(&msg, &["bad.toml", "sed", "seed"]);
+}
+
+#[test]
+fn gamma_and_lambda_out_of_range_are_reported_together() {
+    let msg = error_of(&GOOD.replace("gamma = 0.99", "gamma = 1.5").replace("lambda = 0.4", "lambda = -0.1"));
+    assert_mentions(&msg, &["bad.toml", "learner.gamma", "1.5", "[0, 1]", "learner.lambda", "-0.1", "2 problems"]);
+}
+
+#[test]
+fn non_positive_step_size() {
+    let msg = error_of(&GOOD.replace("alpha = 0.1", "alpha = 0.0"));
+    assert_mentions(&msg, &["bad.toml", "learner.alpha", "> 0"]);
+    let msg = error_of(&GOOD.replace("beta = 0.001", "beta = -1.0"));
+    assert_mentions(&msg, &["learner.beta", "> 0"]);
+}
+
+#[test]
+fn dangling_references() {
+    let msg = error_of(&GOOD.replace("potential = \"height\"", "potential = \"hieght\""));
+    assert_mentions(&msg, &["demons[1].potential", "hieght", "`height`"]);
+    let msg = error_of(&GOOD.replace("demons = [\"*\"]", "demons = [\"d9\"]"));
+    assert_mentions(&msg, &["ensembles[0].demons[0]", "d9", "`base`", "`d2`"]);
+}
+
+#[test]
+fn protocol_counts() {
+    let msg = error_of(&GOOD.replace("episodes = 2", "episodes = 0").replace("runs = 1", "runs = 0"));
+    assert_mentions(&msg, &["protocol.runs", "protocol.episodes", ">= 1"]);
+}
+
+#[test]
+fn wrong_value_type() {
+    let msg = error_of(&GOOD.replace("tilings = 4", "tilings = \"four\""));
+    assert_mentions(&msg, &["bad.toml", "tilings"]);
+}
+
+#[test]
+fn errors_are_typed() {
+    let e = ExperimentConfig::from_toml_str(&GOOD.replace("gamma = 0.99", "gamma = 2.0"), "x.toml")
+        .and_then(|c| c.build("x.toml"));
+    match e {
+        Err(HordeError::Invalid { origin, issues }) => {
+            assert_eq!(origin, "x.toml");
+            assert_eq!(issues.len(), 1);
+            assert_eq!(issues[0].field, "learner.gamma");
+        }
+        other => panic!("expected HordeError::Invalid, got {other:?}"),
+    }
+}

@@ -1,0 +1,79 @@
+//! End-to-end: the shipped quick Mountain Car experiment, from the library.
+//!
+//! - shaped demons and the ensemble beat the base learner, as a statistical
+//!   claim: the difference of per-run mean returns exceeds three standard
+//!   errors (seeded, so the check is reproducible, and it could fail);
+//! - results are bit-identical whatever the thread count.
+
+use horde::config::ExperimentConfig;
+use horde::experiment::{Experiment, RunResult};
+use horde::results::{mean_std, Summary};
+use horde_tests::workspace_root;
+
+fn quick(runs: usize, episodes: usize) -> Experiment {
+    let path = workspace_root().join("experiments/mountain_car_quick.toml");
+    let mut cfg = ExperimentConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    cfg.protocol.runs = runs;
+    cfg.protocol.episodes = episodes;
+    cfg.build("mountain_car_quick.toml").unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn run_all(exp: &Experiment, runs: usize, threads: usize) -> Vec<RunResult> {
+    let ids: Vec<usize> = (0..runs).collect();
+    let mut out = Vec::new();
+    exp.run_many(&ids, threads, &mut |r| {
+        out.push(r);
+        Ok(())
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    out.sort_by_key(|r| r.run);
+    out
+}
+
+fn per_run_means(exp: &Experiment, results: &[RunResult], policy: &str) -> Vec<f64> {
+    let p = exp.policy_index(policy).expect("policy exists");
+    results
+        .iter()
+        .map(|r| {
+            let v: Vec<f64> = r.evaluations.iter().filter(|e| e.policy == p).map(|e| e.ret).collect();
+            v.iter().sum::<f64>() / v.len() as f64
+        })
+        .collect()
+}
+
+/// `a` better than `b` by more than `k` standard errors of the difference.
+fn better_by(a: &[f64], b: &[f64], k: f64) -> (bool, f64, f64) {
+    let (ma, sa) = mean_std(a);
+    let (mb, sb) = mean_std(b);
+    let se = (sa * sa / a.len() as f64 + sb * sb / b.len() as f64).sqrt();
+    (ma - mb > k * se, ma - mb, se)
+}
+
+#[test]
+fn shaped_demons_and_ensembles_beat_the_base_learner() {
+    let runs = 12;
+    let exp = quick(runs, 40);
+    let results = run_all(&exp, runs, 2);
+    let base = per_run_means(&exp, &results, "base");
+    let summary = Summary::new(&exp, &results);
+    for p in &summary.policies {
+        eprintln!("{:>6}: {:8.1} ± {:6.1}", p.policy, p.mean, p.std);
+    }
+    for name in ["d3", "E2"] {
+        let v = per_run_means(&exp, &results, name);
+        let (ok, diff, se) = better_by(&v, &base, 3.0);
+        assert!(ok, "{name} does not beat base: difference {diff:.1}, standard error {se:.1}");
+    }
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let exp = quick(4, 6);
+    let one = run_all(&exp, 4, 1);
+    let two = run_all(&exp, 4, 2);
+    let three = run_all(&exp, 4, 3);
+    assert_eq!(one, two);
+    assert_eq!(one, three);
+    // and runs really differ from each other (the seeds are used)
+    assert_ne!(one[0].evaluations, one[1].evaluations);
+}
