@@ -283,7 +283,10 @@ impl ExperimentConfig {
         let space = self.environment.observation_space();
         let num_actions = self.environment.num_actions();
         if num_actions == 0 {
-            diag.push("environment", "the environment reports 0 actions; at least 1 is needed");
+            diag.push(
+                "environment",
+                "the environment reports 0 actions; at least 1 is needed",
+            );
         }
         diag.scoped("features", |d| self.features.bind(&space, d));
         diag.scoped("learner", |d| self.learner.validate(d));
@@ -309,7 +312,10 @@ impl ExperimentConfig {
             if d.name.is_empty() || d.name.contains('*') || d.name.contains(',') {
                 diag.push(
                     &format!("{field}.name"),
-                    format!("`{}` is not allowed: names must be non-empty, without `*` or `,`", d.name),
+                    format!(
+                        "`{}` is not allowed: names must be non-empty, without `*` or `,`",
+                        d.name
+                    ),
                 );
             }
             if let Some(p) = &d.potential {
@@ -325,10 +331,16 @@ impl ExperimentConfig {
         for (i, g) in self.demon_grid.iter().enumerate() {
             let field = format!("demon_grid[{i}]");
             if g.potentials.is_empty() {
-                diag.push(&format!("{field}.potentials"), "is empty: list at least one potential");
+                diag.push(
+                    &format!("{field}.potentials"),
+                    "is empty: list at least one potential",
+                );
             }
             if g.scales.is_empty() {
-                diag.push(&format!("{field}.scales"), "is empty: list at least one scale");
+                diag.push(
+                    &format!("{field}.scales"),
+                    "is empty: list at least one scale",
+                );
             }
             for (j, p) in g.potentials.iter().enumerate() {
                 if !self.potentials.contains_key(p) {
@@ -344,12 +356,18 @@ impl ExperimentConfig {
         }
         let demons = self.demon_list();
         if demons.is_empty() {
-            diag.push("demons", "no demons: add a [[demons]] entry or a [[demon_grid]]");
+            diag.push(
+                "demons",
+                "no demons: add a [[demons]] entry or a [[demon_grid]]",
+            );
         }
         let mut seen = BTreeSet::new();
         for (name, _, _) in &demons {
             if !seen.insert(name.clone()) {
-                diag.push("demons", format!("the demon name `{name}` is used twice; names must be unique"));
+                diag.push(
+                    "demons",
+                    format!("the demon name `{name}` is used twice; names must be unique"),
+                );
             }
         }
         let mut members = Vec::with_capacity(self.ensembles.len());
@@ -358,7 +376,10 @@ impl ExperimentConfig {
             if !seen.insert(e.name.clone()) {
                 diag.push(
                     &format!("{field}.name"),
-                    format!("`{}` is already the name of a demon or ensemble; names must be unique", e.name),
+                    format!(
+                        "`{}` is already the name of a demon or ensemble; names must be unique",
+                        e.name
+                    ),
                 );
             }
             let mut idx: Vec<usize> = Vec::new();
@@ -374,7 +395,11 @@ impl ExperimentConfig {
                         &format!("{field}.demons[{j}]"),
                         format!(
                             "`{pat}` names no demon (demons: {})",
-                            demons.iter().map(|d| format!("`{}`", d.0)).collect::<Vec<_>>().join(", ")
+                            demons
+                                .iter()
+                                .map(|d| format!("`{}`", d.0))
+                                .collect::<Vec<_>>()
+                                .join(", ")
                         ),
                     );
                 }
@@ -388,7 +413,10 @@ impl ExperimentConfig {
             if idx.len() < min {
                 diag.push(
                     &format!("{field}.demons"),
-                    format!("selects {} demon(s); this voting rule needs at least {min}", idx.len()),
+                    format!(
+                        "selects {} demon(s); this voting rule needs at least {min}",
+                        idx.len()
+                    ),
                 );
             }
             diag.scoped(&format!("{field}.voting"), |d| e.voting.validate(d));
@@ -447,6 +475,9 @@ pub fn load_environment(path: &Path) -> Result<Box<dyn Environment>> {
     Ok(env)
 }
 
+/// A parsed TOML table (re-exported for tools that inspect configs).
+pub type TomlTable = toml::Table;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -480,6 +511,3 @@ mod tests {
         assert_eq!(p.evaluation_episodes(), vec![0, 5, 10, 15, 20]);
     }
 }
-
-/// A parsed TOML table (re-exported for tools that inspect configs).
-pub type TomlTable = toml::Table;
