@@ -34,10 +34,7 @@ pub struct UniformRandom {}
 #[typetag::serde(name = "uniform_random")]
 impl BehaviourPolicy for UniformRandom {
     fn act(&self, _obs: &[f64], num_actions: usize, rng: &mut dyn Rng) -> (usize, f64) {
-        (
-            rng.random_range(0..num_actions),
-            1.0 / num_actions as f64,
-        )
+        (rng.random_range(0..num_actions), 1.0 / num_actions as f64)
     }
 }
 
@@ -66,7 +63,9 @@ impl BehaviourPolicy for FixedDistribution {
             if !(w.is_finite() && *w > 0.0) {
                 diag.push(
                     &format!("weights[{i}]"),
-                    format!("{w} is not allowed: every action needs a finite weight > 0 (coverage)"),
+                    format!(
+                        "{w} is not allowed: every action needs a finite weight > 0 (coverage)"
+                    ),
                 );
             }
         }

@@ -197,7 +197,13 @@ impl Experiment {
         let mut sched = schedule.iter().peekable();
         if sched.peek() == Some(&&0) {
             sched.next();
-            self.evaluate_all(&mut horde, &mut eval_env, &mut eval_rng, 0, &mut evaluations)?;
+            self.evaluate_all(
+                &mut horde,
+                &mut eval_env,
+                &mut eval_rng,
+                0,
+                &mut evaluations,
+            )?;
         }
         for episode in 1..=protocol.episodes {
             env.reset(&mut env_rng, &mut obs);
@@ -214,7 +220,13 @@ impl Experiment {
             }
             if sched.peek() == Some(&&episode) {
                 sched.next();
-                self.evaluate_all(&mut horde, &mut eval_env, &mut eval_rng, episode, &mut evaluations)?;
+                self.evaluate_all(
+                    &mut horde,
+                    &mut eval_env,
+                    &mut eval_rng,
+                    episode,
+                    &mut evaluations,
+                )?;
             }
         }
         Ok(RunResult {

@@ -102,7 +102,13 @@ mod tests {
         for t in 0..phis.len() - 1 {
             let terminal = t == phis.len() - 2;
             sum += gamma.powi(t as i32)
-                * shaping(gamma, phis[t], phis[t + 1], terminal, TerminalPotential::Zero);
+                * shaping(
+                    gamma,
+                    phis[t],
+                    phis[t + 1],
+                    terminal,
+                    TerminalPotential::Zero,
+                );
         }
         assert!((sum + phis[0]).abs() < 1e-12);
     }

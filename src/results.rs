@@ -169,7 +169,11 @@ impl Summary {
 }
 
 /// Appends the rows of `result` to `out` in `curves.csv` format.
-pub fn write_rows(out: &mut dyn Write, experiment: &Experiment, result: &RunResult) -> std::io::Result<()> {
+pub fn write_rows(
+    out: &mut dyn Write,
+    experiment: &Experiment,
+    result: &RunResult,
+) -> std::io::Result<()> {
     let names = experiment.policies();
     for e in &result.evaluations {
         writeln!(
@@ -258,10 +262,8 @@ impl ResultsDir {
 
 /// Writes `value` as pretty JSON to `path` (via a temporary file and rename).
 pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
-    let text = serde_json::to_string_pretty(value).map_err(|e| HordeError::Results(format!(
-        "{}: cannot serialise: {e}",
-        path.display()
-    )))?;
+    let text = serde_json::to_string_pretty(value)
+        .map_err(|e| HordeError::Results(format!("{}: cannot serialise: {e}", path.display())))?;
     let tmp = path.with_extension("json.tmp");
     std::fs::write(&tmp, text + "\n").map_err(io_err(&tmp))?;
     std::fs::rename(&tmp, path).map_err(io_err(path))
@@ -303,7 +305,10 @@ pub fn read_curves(path: &Path) -> Result<Vec<CurveRow>> {
         if f.len() != 5 {
             return Err(bad(i + 1, "expected 5 comma-separated fields"));
         }
-        let num = |s: &str, what: &str| s.parse::<f64>().map_err(|_| bad(i + 1, &format!("`{s}` is not a valid {what}")));
+        let num = |s: &str, what: &str| {
+            s.parse::<f64>()
+                .map_err(|_| bad(i + 1, &format!("`{s}` is not a valid {what}")))
+        };
         rows.push(CurveRow {
             run: f[0].parse().map_err(|_| bad(i + 1, "bad run index"))?,
             episode: f[1].parse().map_err(|_| bad(i + 1, "bad episode"))?,

@@ -61,7 +61,10 @@ fn the_good_config_is_accepted() {
 #[test]
 fn unknown_type() {
     let msg = error_of(&GOOD.replace("type = \"gq_lambda\"", "type = \"gq_lamda\""));
-    assert_mentions(&msg, &["bad.toml", "gq_lamda", "gq_lambda", "tdc", "q_lambda"]);
+    assert_mentions(
+        &msg,
+        &["bad.toml", "gq_lamda", "gq_lambda", "tdc", "q_lambda"],
+    );
 }
 
 #[test]
@@ -74,8 +77,23 @@ fn misspelt_field() {
 
 #[test]
 fn gamma_and_lambda_out_of_range_are_reported_together() {
-    let msg = error_of(&GOOD.replace("gamma = 0.99", "gamma = 1.5").replace("lambda = 0.4", "lambda = -0.1"));
-    assert_mentions(&msg, &["bad.toml", "learner.gamma", "1.5", "[0, 1]", "learner.lambda", "-0.1", "2 problems"]);
+    let msg = error_of(
+        &GOOD
+            .replace("gamma = 0.99", "gamma = 1.5")
+            .replace("lambda = 0.4", "lambda = -0.1"),
+    );
+    assert_mentions(
+        &msg,
+        &[
+            "bad.toml",
+            "learner.gamma",
+            "1.5",
+            "[0, 1]",
+            "learner.lambda",
+            "-0.1",
+            "2 problems",
+        ],
+    );
 }
 
 #[test]
@@ -96,7 +114,11 @@ fn dangling_references() {
 
 #[test]
 fn protocol_counts() {
-    let msg = error_of(&GOOD.replace("episodes = 2", "episodes = 0").replace("runs = 1", "runs = 0"));
+    let msg = error_of(
+        &GOOD
+            .replace("episodes = 2", "episodes = 0")
+            .replace("runs = 1", "runs = 0"),
+    );
     assert_mentions(&msg, &["protocol.runs", "protocol.episodes", ">= 1"]);
 }
 

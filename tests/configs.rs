@@ -26,7 +26,9 @@ fn shipped_configs() -> Vec<PathBuf> {
 fn there_are_shipped_configs() {
     let configs = shipped_configs();
     assert!(
-        configs.iter().any(|p| p.ends_with("mountain_car_quick.toml")),
+        configs
+            .iter()
+            .any(|p| p.ends_with("mountain_car_quick.toml")),
         "the README's default config is missing: {configs:?}"
     );
 }
@@ -36,9 +38,12 @@ fn every_shipped_config_round_trips_and_validates() {
     for path in shipped_configs() {
         let name = path.display().to_string();
         let first = ExperimentConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
-        let text = first.to_toml_string().unwrap_or_else(|e| panic!("{name}: {e}"));
-        let second = ExperimentConfig::from_toml_str(&text, &name)
-            .unwrap_or_else(|e| panic!("{name}: re-reading the serialised config failed: {e}\n{text}"));
+        let text = first
+            .to_toml_string()
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let second = ExperimentConfig::from_toml_str(&text, &name).unwrap_or_else(|e| {
+            panic!("{name}: re-reading the serialised config failed: {e}\n{text}")
+        });
         let a = serde_json::to_value(&first).expect("serialise");
         let b = serde_json::to_value(&second).expect("serialise");
         assert_eq!(a, b, "{name}: the config changed in a round trip");

@@ -15,7 +15,8 @@ fn quick(runs: usize, episodes: usize) -> Experiment {
     let mut cfg = ExperimentConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
     cfg.protocol.runs = runs;
     cfg.protocol.episodes = episodes;
-    cfg.build("mountain_car_quick.toml").unwrap_or_else(|e| panic!("{e}"))
+    cfg.build("mountain_car_quick.toml")
+        .unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn run_all(exp: &Experiment, runs: usize, threads: usize) -> Vec<RunResult> {
@@ -35,7 +36,12 @@ fn per_run_means(exp: &Experiment, results: &[RunResult], policy: &str) -> Vec<f
     results
         .iter()
         .map(|r| {
-            let v: Vec<f64> = r.evaluations.iter().filter(|e| e.policy == p).map(|e| e.ret).collect();
+            let v: Vec<f64> = r
+                .evaluations
+                .iter()
+                .filter(|e| e.policy == p)
+                .map(|e| e.ret)
+                .collect();
             v.iter().sum::<f64>() / v.len() as f64
         })
         .collect()
@@ -62,7 +68,10 @@ fn shaped_demons_and_ensembles_beat_the_base_learner() {
     for name in ["d3", "E2"] {
         let v = per_run_means(&exp, &results, name);
         let (ok, diff, se) = better_by(&v, &base, 3.0);
-        assert!(ok, "{name} does not beat base: difference {diff:.1}, standard error {se:.1}");
+        assert!(
+            ok,
+            "{name} does not beat base: difference {diff:.1}, standard error {se:.1}"
+        );
     }
 }
 

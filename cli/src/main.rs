@@ -28,7 +28,11 @@ use horde_mountain_car as _;
 use horde_potentials as _;
 
 #[derive(Debug, Parser)]
-#[command(name = "horde", version, about = "Off-policy reward shaping with ensembles: a Horde of demons")]
+#[command(
+    name = "horde",
+    version,
+    about = "Off-policy reward shaping with ensembles: a Horde of demons"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -139,8 +143,17 @@ fn cmd_check(path: &Path) -> Result<()> {
         println!("  demon    {:<16} scale {}", d.name, d.scale);
     }
     for e in exp.ensembles() {
-        let names: Vec<&str> = e.members.iter().map(|&m| exp.demons()[m].name.as_str()).collect();
-        println!("  ensemble {:<16} {:?} over [{}]", e.name, e.rule, names.join(", "));
+        let names: Vec<&str> = e
+            .members
+            .iter()
+            .map(|&m| exp.demons()[m].name.as_str())
+            .collect();
+        println!(
+            "  ensemble {:<16} {:?} over [{}]",
+            e.name,
+            e.rule,
+            names.join(", ")
+        );
     }
     Ok(())
 }
@@ -183,8 +196,10 @@ fn cmd_run(
     } else {
         let b = ProgressBar::new(n_runs as u64);
         b.set_style(
-            ProgressStyle::with_template("{spinner} [{elapsed_precise} < {eta_precise}] {bar:40} {pos}/{len} runs {msg}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise} < {eta_precise}] {bar:40} {pos}/{len} runs {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         b
     };
@@ -223,7 +238,10 @@ fn cmd_run(
             demon_updates / wall.max(1e-9),
             out.display()
         );
-        println!("{:<18} {:>9} {:>22} {:>22}", "policy", "kind", "mean return ± sd", "final return ± sd");
+        println!(
+            "{:<18} {:>9} {:>22} {:>22}",
+            "policy", "kind", "mean return ± sd", "final return ± sd"
+        );
         for p in &summary.policies {
             println!(
                 "{:<18} {:>9} {:>13.1} ± {:<7.1} {:>13.1} ± {:<7.1}",
@@ -267,8 +285,16 @@ fn cmd_rollout(path: &Path, actions: &[usize], seed: u64, max_steps: Option<usiz
     env.reset(&mut rng, &mut obs);
     let names: Vec<&str> = space.dims().iter().map(|d| d.name.as_str()).collect();
     let mut out = String::new();
-    out.push_str(&format!("step,action,reward,terminated,truncated,{}\n", names.join(",")));
-    let fmt_obs = |o: &[f64]| o.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(",");
+    out.push_str(&format!(
+        "step,action,reward,terminated,truncated,{}\n",
+        names.join(",")
+    ));
+    let fmt_obs = |o: &[f64]| {
+        o.iter()
+            .map(|v| format!("{v}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
     out.push_str(&format!("0,,,false,false,{}\n", fmt_obs(&obs)));
     for (t, &a) in actions.iter().enumerate() {
         let step = t + 1;

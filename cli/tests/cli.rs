@@ -62,7 +62,15 @@ fn run_writes_curves_summary_and_config() {
     let dir = tmp_dir("run");
     let cfg = write(&dir, "tiny.toml", TINY);
     let out = dir.join("out");
-    let o = horde(&["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "2", "--quiet"]);
+    let o = horde(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--threads",
+        "2",
+        "--quiet",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let curves = std::fs::read_to_string(out.join("curves.csv")).expect("curves.csv");
     let mut lines = curves.lines();
@@ -70,36 +78,75 @@ fn run_writes_curves_summary_and_config() {
     // 3 runs x 2 evaluations x 3 policies
     assert_eq!(lines.count(), 18);
     let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary")).expect("json");
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary"))
+            .expect("json");
     let policies = summary["policies"].as_array().expect("policies");
     assert_eq!(policies.len(), 3);
     for p in policies {
         assert!(p["mean"].is_number() && p["std"].is_number(), "{p}");
         assert_eq!(p["runs"], 3);
     }
-    assert_eq!(std::fs::read_to_string(out.join("config.toml")).expect("config copy"), TINY);
+    assert_eq!(
+        std::fs::read_to_string(out.join("config.toml")).expect("config copy"),
+        TINY
+    );
     // A second run into the same folder is refused without --force ...
-    let o = horde(&["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let o = horde(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
     // ... and with --force and --runs 1 it rewrites the same run 0 rows
-    let o = horde(&["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--runs", "1", "--threads", "1", "--force", "--quiet"]);
+    let o = horde(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--runs",
+        "1",
+        "--threads",
+        "1",
+        "--force",
+        "--quiet",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let again = std::fs::read_to_string(out.join("curves.csv")).expect("curves.csv");
     let run0: Vec<&str> = curves.lines().filter(|l| l.starts_with("0,")).collect();
     let run0_again: Vec<&str> = again.lines().filter(|l| l.starts_with("0,")).collect();
-    assert_eq!(run0, run0_again, "run 0 must not depend on the number of runs or threads");
+    assert_eq!(
+        run0, run0_again,
+        "run 0 must not depend on the number of runs or threads"
+    );
 }
 
 #[test]
 fn bad_configs_fail_with_a_clear_message_and_no_panic() {
     let dir = tmp_dir("bad");
     let cases: Vec<(String, Vec<&str>)> = vec![
-        (TINY.replace("\"gq_lambda\"", "\"gq\""), vec!["unknown variant", "gq_lambda"]),
-        (TINY.replace("alpha = 0.1", "alpa = 0.1"), vec!["alpa", "alpha"]),
-        (TINY.replace("gamma = 0.99", "gamma = 1.01"), vec!["learner.gamma", "[0, 1]"]),
-        (TINY.replace("lambda = 0.4", "lambda = 7"), vec!["learner.lambda", "[0, 1]"]),
-        (TINY.replace("beta = 0.0001", "beta = 0"), vec!["learner.beta", "> 0"]),
+        (
+            TINY.replace("\"gq_lambda\"", "\"gq\""),
+            vec!["unknown variant", "gq_lambda"],
+        ),
+        (
+            TINY.replace("alpha = 0.1", "alpa = 0.1"),
+            vec!["alpa", "alpha"],
+        ),
+        (
+            TINY.replace("gamma = 0.99", "gamma = 1.01"),
+            vec!["learner.gamma", "[0, 1]"],
+        ),
+        (
+            TINY.replace("lambda = 0.4", "lambda = 7"),
+            vec!["learner.lambda", "[0, 1]"],
+        ),
+        (
+            TINY.replace("beta = 0.0001", "beta = 0"),
+            vec!["learner.beta", "> 0"],
+        ),
     ];
     for (i, (text, needles)) in cases.iter().enumerate() {
         let cfg = write(&dir, &format!("bad{i}.toml"), text);
@@ -107,7 +154,10 @@ fn bad_configs_fail_with_a_clear_message_and_no_panic() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "case {i} was accepted");
         assert!(!err.contains("panicked"), "case {i} panicked: {err}");
-        assert!(err.contains(&format!("bad{i}.toml")), "case {i} does not name the file: {err}");
+        assert!(
+            err.contains(&format!("bad{i}.toml")),
+            "case {i} does not name the file: {err}"
+        );
         for n in needles {
             assert!(err.contains(n), "case {i}: `{n}` missing from: {err}");
         }
@@ -121,20 +171,40 @@ fn bad_configs_fail_with_a_clear_message_and_no_panic() {
 fn rollout_prints_the_trajectory() {
     let dir = tmp_dir("rollout");
     let cfg = write(&dir, "env.toml", "type = \"mountain_car\"\n");
-    let o = horde(&["rollout", "--env", cfg.to_str().unwrap(), "--actions", "2,2,0,1"]);
+    let o = horde(&[
+        "rollout",
+        "--env",
+        cfg.to_str().unwrap(),
+        "--actions",
+        "2,2,0,1",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines[0], "step,action,reward,terminated,truncated,position,velocity");
+    assert_eq!(
+        lines[0],
+        "step,action,reward,terminated,truncated,position,velocity"
+    );
     assert_eq!(lines[1], "0,,,false,false,-0.5,0");
     assert_eq!(lines.len(), 6);
-    assert!(lines[1..].iter().skip(1).all(|l| l.split(',').nth(2) == Some("-1")));
+    assert!(lines[1..]
+        .iter()
+        .skip(1)
+        .all(|l| l.split(',').nth(2) == Some("-1")));
     // v1 = 0.001 - 0.0025 cos(-1.5)
     let v1: f64 = lines[2].split(',').nth(6).unwrap().parse().unwrap();
     assert!((v1 - (0.001 - 0.0025 * (-1.5f64).cos())).abs() < 1e-15);
     // an experiment config works too, and its step limit truncates
     let exp = write(&dir, "exp.toml", TINY);
-    let o = horde(&["rollout", "--env", exp.to_str().unwrap(), "--actions", "1,1,1", "--max-steps", "2"]);
+    let o = horde(&[
+        "rollout",
+        "--env",
+        exp.to_str().unwrap(),
+        "--actions",
+        "1,1,1",
+        "--max-steps",
+        "2",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(text.lines().count(), 4);
@@ -145,9 +215,18 @@ fn rollout_prints_the_trajectory() {
 fn rollout_rejects_an_action_out_of_range() {
     let dir = tmp_dir("rollout-bad");
     let cfg = write(&dir, "env.toml", "type = \"mountain_car\"\n");
-    let o = horde(&["rollout", "--env", cfg.to_str().unwrap(), "--actions", "0,3"]);
+    let o = horde(&[
+        "rollout",
+        "--env",
+        cfg.to_str().unwrap(),
+        "--actions",
+        "0,3",
+    ]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("entry 2 is 3") && err.contains("0, 1, 2"), "{err}");
+    assert!(
+        err.contains("entry 2 is 3") && err.contains("0, 1, 2"),
+        "{err}"
+    );
     assert!(!err.contains("panicked"));
 }

@@ -213,9 +213,15 @@ mod tests {
     #[test]
     fn greedy_policy_ties() {
         let mut pi = [0.0; 3];
-        assert_eq!(greedy_policy(&[1.0, 3.0, 3.0], GreedyTies::Uniform, &mut pi), (2, 1));
+        assert_eq!(
+            greedy_policy(&[1.0, 3.0, 3.0], GreedyTies::Uniform, &mut pi),
+            (2, 1)
+        );
         assert_eq!(pi, [0.0, 0.5, 0.5]);
-        assert_eq!(greedy_policy(&[1.0, 3.0, 3.0], GreedyTies::First, &mut pi), (2, 1));
+        assert_eq!(
+            greedy_policy(&[1.0, 3.0, 3.0], GreedyTies::First, &mut pi),
+            (2, 1)
+        );
         assert_eq!(pi, [0.0, 1.0, 0.0]);
         greedy_policy(&[0.0, 0.0, 0.0], GreedyTies::Uniform, &mut pi);
         assert_eq!(pi, [1.0 / 3.0; 3]);

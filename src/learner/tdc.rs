@@ -1,4 +1,286 @@
-//! TDC (stub, being written).
-/// Stub.
-#[derive(Debug)]
-pub struct Tdc;
+//! The control form of TDC (Greedy-GQ without traces).
+
+use super::gq::action_values;
+use super::{
+    greedy_policy, validate_common, GreedyTies, LearnerShape, OffPolicyLearner, StepSizes,
+    Transition,
+};
+use crate::error::Diagnostics;
+use serde::{Deserialize, Serialize};
+
+/// The control form of TDC (Sutton et al. 2009) — Greedy-GQ without traces
+/// (Maei et al. 2010), the update written in the paper's Eq. (12)–(13) — for
+/// every demon that shares `α, β, γ`.
+///
+/// # The update
+///
+/// Per demon, with binary features `φ = φ(s, a)` (active state feature `i`
+/// of `s` in action `a`'s block: index `a · num_features + i`), the greedy
+/// target `π_d` with respect to the demon's current `Q_d` (ties per
+/// [`GreedyTies`]) and `φ̄' = Σ_b π_d(b|s') φ(s', b)` (zero when `s'` is
+/// terminal):
+///
+/// ```text
+/// δ = r_d + γ θᵀφ̄' − θᵀφ
+/// θ ← θ + α (δ φ − γ (wᵀφ) φ̄')
+/// w ← w + β (δ − wᵀφ) φ
+/// ```
+///
+/// `δ` and `wᵀφ` use the old weights. No importance ratio appears: for the
+/// one-step action-value update the behaviour's choice of `a` needs no
+/// correction (`b(a|s)` is ignored).
+///
+/// The weights are moved term by term in the expanded order
+/// `θ += αδφ; θ −= αγ(wᵀφ)φ̄'; w += βδφ; w −= β(wᵀφ)φ`. This is the order
+/// [`super::GqLambda`] uses, so Greedy-GQ(λ = 0) takes **exactly** the same
+/// steps, bit for bit (a unit test checks it).
+///
+/// α and β are per active feature by default (see [`StepSizes`]); `Q` sums
+/// the active weights in the given (tiling) order.
+///
+/// # Configuration
+///
+/// `type = "tdc"`, fields `alpha`, `beta`, `gamma`, optionally `step_sizes`
+/// and `ties`.
+///
+/// # Example
+///
+/// ```
+/// use horde::learner::{LearnerShape, OffPolicyLearner, Tdc, Transition};
+///
+/// let mut tdc = Tdc::new(0.5, 0.1, 0.9);
+/// tdc.init(LearnerShape { num_features: 3, num_active: 1, num_actions: 2, num_demons: 1 });
+/// tdc.update(&Transition {
+///     active: &[0],
+///     action: 0,
+///     behaviour_prob: 0.5,
+///     rewards: &[2.0],
+///     next_active: &[1],
+///     terminal: true,
+/// });
+/// let mut q = [0.0; 2];
+/// tdc.q_values(0, &[0], &mut q);
+/// assert_eq!(q, [1.0, 0.0]); // α·δ = 0.5 · 2
+/// ```
+///
+/// # Reference
+///
+/// R. S. Sutton, H. R. Maei, D. Precup, S. Bhatnagar, D. Silver,
+/// Cs. Szepesvári, E. Wiewiora (2009). Fast gradient-descent methods for
+/// temporal-difference learning with linear function approximation. *ICML*.
+/// H. R. Maei, Cs. Szepesvári, S. Bhatnagar, R. S. Sutton (2010). Toward
+/// off-policy learning control with function approximation. *ICML*.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tdc {
+    /// Step size α of the primary weights θ.
+    pub alpha: f64,
+    /// Step size β of the secondary weights w.
+    pub beta: f64,
+    /// Discount factor γ ∈ [0, 1].
+    pub gamma: f64,
+    /// How α and β relate to the per-weight step (default: per active feature).
+    #[serde(default)]
+    pub step_sizes: StepSizes,
+    /// The demons' tie rule for their greedy target (default: uniform).
+    #[serde(default)]
+    pub ties: GreedyTies,
+    #[serde(skip)]
+    state: TdcState,
+}
+
+#[derive(Clone, Debug, Default)]
+struct TdcState {
+    shape: Option<LearnerShape>,
+    theta: Vec<f64>,
+    w: Vec<f64>,
+    q_next: Vec<f64>,
+    pi_next: Vec<f64>,
+}
+
+impl Tdc {
+    /// A TDC control learner with the default step sizes and tie rule.
+    pub fn new(alpha: f64, beta: f64, gamma: f64) -> Self {
+        Self {
+            alpha,
+            beta,
+            gamma,
+            step_sizes: StepSizes::default(),
+            ties: GreedyTies::default(),
+            state: TdcState::default(),
+        }
+    }
+
+    /// Sets the step-size convention.
+    pub fn with_step_sizes(mut self, step_sizes: StepSizes) -> Self {
+        self.step_sizes = step_sizes;
+        self
+    }
+
+    /// Sets the tie rule of the demons' greedy target.
+    pub fn with_ties(mut self, ties: GreedyTies) -> Self {
+        self.ties = ties;
+        self
+    }
+
+    /// The secondary weights `w` of `demon`, action-major.
+    pub fn secondary(&self, demon: usize) -> Vec<f64> {
+        let nw = self.num_weights();
+        self.state.w[demon * nw..(demon + 1) * nw].to_vec()
+    }
+
+    fn num_weights(&self) -> usize {
+        self.state
+            .shape
+            .map_or(0, |s| s.num_features * s.num_actions)
+    }
+}
+
+#[typetag::serde(name = "tdc")]
+impl OffPolicyLearner for Tdc {
+    fn validate(&self, diag: &mut Diagnostics) {
+        validate_common(diag, self.alpha, self.gamma, None, Some(self.beta));
+    }
+
+    fn gamma(&self) -> f64 {
+        self.gamma
+    }
+
+    fn init(&mut self, shape: LearnerShape) {
+        let nw = shape.num_features * shape.num_actions;
+        self.state = TdcState {
+            shape: Some(shape),
+            theta: vec![0.0; nw * shape.num_demons],
+            w: vec![0.0; nw * shape.num_demons],
+            q_next: vec![0.0; shape.num_actions],
+            pi_next: vec![0.0; shape.num_actions],
+        };
+    }
+
+    fn start_episode(&mut self) {}
+
+    fn update(&mut self, t: &Transition<'_>) {
+        let Some(shape) = self.state.shape else {
+            return;
+        };
+        let nf = shape.num_features;
+        let nw = nf * shape.num_actions;
+        let alpha = self.step_sizes.per_weight(self.alpha, shape.num_active);
+        let beta = self.step_sizes.per_weight(self.beta, shape.num_active);
+        let gamma = self.gamma;
+        let a = t.action;
+        let st = &mut self.state;
+        for d in 0..shape.num_demons {
+            let theta = &mut st.theta[d * nw..(d + 1) * nw];
+            let w = &mut st.w[d * nw..(d + 1) * nw];
+
+            let mut q_sa = 0.0;
+            let mut w_phi = 0.0;
+            for &i in t.active {
+                q_sa += theta[a * nf + i];
+                w_phi += w[a * nf + i];
+            }
+            let mut v_next = 0.0;
+            if !t.terminal {
+                action_values(theta, nf, t.next_active, &mut st.q_next);
+                greedy_policy(&st.q_next, self.ties, &mut st.pi_next);
+                for (&p, &q) in st.pi_next.iter().zip(&st.q_next) {
+                    if p > 0.0 {
+                        v_next += p * q;
+                    }
+                }
+            }
+            let delta = t.rewards[d] + gamma * v_next - q_sa;
+
+            let ad = alpha * delta;
+            for &i in t.active {
+                theta[a * nf + i] += ad;
+            }
+            if !t.terminal {
+                let corr = alpha * gamma * w_phi;
+                for (b, &p) in st.pi_next.iter().enumerate() {
+                    if p > 0.0 {
+                        let c = corr * p;
+                        for &i in t.next_active {
+                            theta[b * nf + i] -= c;
+                        }
+                    }
+                }
+            }
+            let bd = beta * delta;
+            for &i in t.active {
+                w[a * nf + i] += bd;
+            }
+            let bw = beta * w_phi;
+            for &i in t.active {
+                w[a * nf + i] -= bw;
+            }
+        }
+    }
+
+    fn q_values(&self, demon: usize, active: &[usize], out: &mut [f64]) {
+        let nw = self.num_weights();
+        let nf = self.state.shape.map_or(0, |s| s.num_features);
+        action_values(
+            &self.state.theta[demon * nw..(demon + 1) * nw],
+            nf,
+            active,
+            out,
+        );
+    }
+
+    fn theta(&self, demon: usize) -> Vec<f64> {
+        let nw = self.num_weights();
+        self.state.theta[demon * nw..(demon + 1) * nw].to_vec()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learner::gq::test_mdp::{argmax, compare, Mdp, Sim};
+
+    #[test]
+    fn tdc_learns_the_optimal_tabular_policy() {
+        let mdp = Mdp::chain();
+        let q_star = mdp.q_star();
+        let optimal: Vec<usize> = q_star.iter().map(|r| argmax(r)).collect();
+        let mut tdc = Tdc::new(0.1, 0.1, mdp.gamma);
+        tdc.init(LearnerShape {
+            num_features: 4,
+            num_active: 1,
+            num_actions: 3,
+            num_demons: 1,
+        });
+        let mut sim = Sim::new(21, 1);
+        for (alpha, steps) in crate::learner::gq::tests::ANNEAL {
+            tdc.alpha = alpha;
+            tdc.beta = alpha;
+            sim.run(&mdp, &[vec![0.0; 4]], &mut tdc, steps);
+        }
+        let (err, same) = compare(&tdc, 0, &q_star, &optimal);
+        eprintln!("TDC: max |Q − Q*| = {err:.4}");
+        assert!(
+            err < crate::learner::gq::tests::TABULAR_TOL,
+            "max |Q − Q*| = {err}"
+        );
+        assert!(same);
+    }
+
+    #[test]
+    fn validate_and_config() {
+        let mut diag = Diagnostics::new();
+        Tdc::new(0.0, 0.0, 1.5).validate(&mut diag);
+        let fields: Vec<&str> = diag.issues().iter().map(|i| i.field.as_str()).collect();
+        assert_eq!(fields, ["alpha", "gamma", "beta"]);
+        let text = r#"{"type":"tdc","alpha":0.1,"beta":0.01,"gamma":0.9,"ties":"first"}"#;
+        let l: Box<dyn OffPolicyLearner> = serde_json::from_str(text).unwrap();
+        let back = serde_json::to_string(&l).unwrap();
+        assert_eq!(
+            back,
+            r#"{"type":"tdc","alpha":0.1,"beta":0.01,"gamma":0.9,"step_sizes":"per_active_feature","ties":"first"}"#
+        );
+        let bad = r#"{"type":"tdc","alpha":0.1,"beta":0.01,"gamma":0.9,"lambda":0.4}"#;
+        assert!(serde_json::from_str::<Box<dyn OffPolicyLearner>>(bad).is_err());
+    }
+}
