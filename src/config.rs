@@ -224,9 +224,23 @@ pub fn glob_match(pattern: &str, name: &str) -> bool {
 impl ExperimentConfig {
     /// Parses a TOML config; `origin` names the source in errors.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
-        toml::from_str(text).map_err(|e| HordeError::Parse {
+        let parse_err = |message: String| HordeError::Parse {
             source_name: origin.to_string(),
-            message: e.to_string().trim_end().to_string(),
+            message: message.trim_end().to_string(),
+        };
+        let de = toml::Deserializer::parse(text).map_err(|e| parse_err(e.to_string()))?;
+        serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let message = e.inner().to_string();
+            // typetag buffers a section before handing it to the concrete type, so
+            // serde's path (and toml's span) stop at the section: find the field.
+            match locate_field(text, &path) {
+                Some(field) => parse_err(format!("field `{field}`: {message}")),
+                None if path != "." && !path.is_empty() => {
+                    parse_err(format!("field `{path}`: {message}"))
+                }
+                None => parse_err(message),
+            }
         })
     }
 
@@ -441,6 +455,55 @@ impl ExperimentConfig {
         diag.into_result(origin)?;
         Experiment::new(self, space, num_actions, demons, members)
     }
+}
+
+/// Finds which key of a typetag section made it fail to deserialise, by
+/// deserialising the section's implementation with one key at a time.
+fn locate_field(text: &str, path: &str) -> Option<String> {
+    let root: toml::Table = toml::from_str(text).ok()?;
+    let mut node = toml::Value::Table(root);
+    for seg in path.split('.') {
+        let (key, index) = match seg.find('[') {
+            Some(i) => (
+                &seg[..i],
+                seg[i + 1..].trim_end_matches(']').parse::<usize>().ok(),
+            ),
+            None => (seg, None),
+        };
+        node = node.get(key)?.clone();
+        if let Some(i) = index {
+            node = node.get(i)?.clone();
+        }
+    }
+    let table = node.as_table()?;
+    let tag = table.get("type")?.clone();
+    let section = path.split(['.', '[']).next().unwrap_or("");
+    let fails = |probe: toml::Value| -> Option<String> {
+        let r = match section {
+            "environment" => probe.try_into::<Box<dyn Environment>>().err(),
+            "features" => probe.try_into::<Box<dyn FeatureMap>>().err(),
+            "learner" => probe.try_into::<Box<dyn OffPolicyLearner>>().err(),
+            "behaviour" => probe.try_into::<Box<dyn BehaviourPolicy>>().err(),
+            "potentials" => probe.try_into::<Box<dyn Potential>>().err(),
+            "ensembles" => probe.try_into::<Box<dyn VotingRule>>().err(),
+            _ => None,
+        };
+        r.map(|e| e.to_string())
+    };
+    for (key, value) in table {
+        if key == "type" {
+            continue;
+        }
+        let mut probe = toml::Table::new();
+        probe.insert("type".into(), tag.clone());
+        probe.insert(key.clone(), value.clone());
+        if let Some(msg) = fails(toml::Value::Table(probe)) {
+            if !msg.contains("missing field") {
+                return Some(format!("{path}.{key}"));
+            }
+        }
+    }
+    None
 }
 
 /// Reads a file as UTF-8 text, naming it in the error.

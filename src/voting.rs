@@ -160,16 +160,19 @@ mod tests {
 
     #[test]
     fn rank_and_majority_can_disagree() {
-        // two demons love action 0, three rank it last but only by a hair
+        // two demons love action 0; two others rank it last and action 1 second or first
         let q = [
-            3.0, 2.0, 1.0, //
-            3.0, 2.0, 1.0, //
-            0.0, 2.0, 1.0, //
-            0.0, 1.0, 2.0, //
-            0.0, 2.0, 1.0, //
+            3.0, 2.0, 1.0, // 0 > 1 > 2
+            3.0, 2.0, 1.0, // 0 > 1 > 2
+            0.0, 1.0, 2.0, // 2 > 1 > 0
+            0.0, 2.0, 1.0, // 1 > 2 > 0
         ];
-        assert_eq!(prefs(&Majority {}, &q, 3), vec![2.0, 3.0, 0.0]);
-        assert_eq!(prefs(&Rank {}, &q, 3), vec![4.0, 7.0, 4.0]);
+        assert_eq!(prefs(&Majority {}, &q, 3), vec![2.0, 1.0, 1.0]);
+        assert_eq!(prefs(&Rank {}, &q, 3), vec![4.0, 5.0, 3.0]);
+        let mut rng = run_rng(2, 0, Stream::Evaluation);
+        let mut scratch = [0.0; 3];
+        assert_eq!(vote(&Majority {}, &q, 3, &mut scratch, &mut rng), 0);
+        assert_eq!(vote(&Rank {}, &q, 3, &mut scratch, &mut rng), 1);
     }
 
     #[test]

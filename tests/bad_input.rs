@@ -3,6 +3,8 @@
 
 use horde::config::ExperimentConfig;
 use horde::error::HordeError;
+// Links every plugin crate (typetag registrations).
+use horde_tests as _;
 
 const GOOD: &str = r#"
 seed = 1
@@ -125,7 +127,12 @@ fn protocol_counts() {
 #[test]
 fn wrong_value_type() {
     let msg = error_of(&GOOD.replace("tilings = 4", "tilings = \"four\""));
-    assert_mentions(&msg, &["bad.toml", "tilings"]);
+    assert_mentions(
+        &msg,
+        &["bad.toml", "features.tilings", "four", "expected usize"],
+    );
+    let msg = error_of(&GOOD.replace("scale = 10.0", "scale = \"big\""));
+    assert_mentions(&msg, &["bad.toml", "demons[1].scale", "big"]);
 }
 
 #[test]

@@ -57,7 +57,7 @@ fn better_by(a: &[f64], b: &[f64], k: f64) -> (bool, f64, f64) {
 
 #[test]
 fn shaped_demons_and_ensembles_beat_the_base_learner() {
-    let runs = 12;
+    let runs = 30;
     let exp = quick(runs, 40);
     let results = run_all(&exp, runs, 2);
     let base = per_run_means(&exp, &results, "base");

@@ -48,7 +48,7 @@ enum Command {
         /// same runs whatever N is).
         #[arg(long)]
         runs: Option<usize>,
-        /// Results folder (default: results/<config name>).
+        /// Results folder (default: `results/NAME`, NAME the config's name).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Worker threads (default: the number of cores).
@@ -63,7 +63,7 @@ enum Command {
     },
     /// Replay an action sequence and print the trajectory as CSV.
     Rollout {
-        /// An experiment config (its [environment] is used) or an
+        /// An experiment config (its `[environment]` is used) or an
         /// environment-only config (top-level `type = ...`).
         #[arg(long)]
         env: PathBuf,
@@ -140,7 +140,10 @@ fn cmd_check(path: &Path) -> Result<()> {
         cfg.protocol.episodes
     );
     for d in exp.demons() {
-        println!("  demon    {:<16} scale {}", d.name, d.scale);
+        match d.potential {
+            Some(_) => println!("  demon    {:<16} shaped, scale {}", d.name, d.scale),
+            None => println!("  demon    {:<16} unshaped", d.name),
+        }
     }
     for e in exp.ensembles() {
         let names: Vec<&str> = e

@@ -208,7 +208,8 @@ fn rollout_prints_the_trajectory() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(text.lines().count(), 4);
-    assert!(text.lines().nth(2).unwrap().contains(",false,true,"));
+    assert!(text.lines().nth(2).unwrap().contains(",false,false,"));
+    assert!(text.lines().nth(3).unwrap().contains(",false,true,"));
 }
 
 #[test]
