@@ -1,6 +1,7 @@
 //! Shared helpers for the workspace integration tests.
 
 // Link every plugin so their typetag registrations are present.
+use horde_cartpole as _;
 use horde_mountain_car as _;
 use horde_potentials as _;
 

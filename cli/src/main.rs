@@ -24,6 +24,7 @@ use std::time::Instant;
 
 // Name every plugin crate: typetag registrations of an unnamed crate are not
 // linked, and its types would vanish from configs ("unknown variant").
+use horde_cartpole as _;
 use horde_mountain_car as _;
 use horde_potentials as _;
 

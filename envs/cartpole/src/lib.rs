@@ -1,0 +1,1 @@
+//! Cart-Pole (being written).
