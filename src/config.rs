@@ -105,6 +105,55 @@ pub struct ExperimentConfig {
     pub ensembles: Vec<EnsembleConfig>,
     /// Runs, episodes, evaluation schedule and step limit.
     pub protocol: Protocol,
+    /// Numerical health checks.
+    #[serde(default)]
+    pub health: HealthConfig,
+}
+
+/// What to do when a demon's weights become non-finite or too large.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OnDivergence {
+    /// Stop the experiment with an error naming run, demon, episode and step
+    /// (the default).
+    #[default]
+    Stop,
+    /// Mark the demon (and every ensemble containing it) as diverged from
+    /// then on: its evaluations are flagged in `curves.csv` and its diverged
+    /// runs are excluded from, and counted in, the summary.
+    Mark,
+}
+
+/// Numerical health checks of the learners.
+///
+/// After every learning step the Horde checks that every demon's shaped
+/// reward is finite, and after every learning episode (and on the step at
+/// which a reward went bad) it scans every demon's weights: a non-finite
+/// weight, or one whose magnitude exceeds `weight_bound`, is a divergence.
+/// When one is found the episode is replayed from the start of the run with
+/// a scan after every step, so the report names the exact step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HealthConfig {
+    /// Largest allowed weight magnitude (default 1e12).
+    #[serde(default = "default_bound")]
+    pub weight_bound: f64,
+    /// Stop, or mark and continue (default stop).
+    #[serde(default)]
+    pub on_divergence: OnDivergence,
+}
+
+fn default_bound() -> f64 {
+    1e12
+}
+
+impl Default for HealthConfig {
+    fn default() -> Self {
+        Self {
+            weight_bound: default_bound(),
+            on_divergence: OnDivergence::Stop,
+        }
+    }
 }
 
 fn default_behaviour() -> Box<dyn BehaviourPolicy> {
@@ -451,6 +500,9 @@ impl ExperimentConfig {
                     ),
                 );
             }
+        });
+        diag.scoped("health", |d| {
+            d.positive("weight_bound", self.health.weight_bound)
         });
         diag.into_result(origin)?;
         Experiment::new(self, space, num_actions, demons, members)

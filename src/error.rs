@@ -225,6 +225,25 @@ pub enum HordeError {
     /// A results folder is inconsistent with the run being asked for.
     #[error("{0}")]
     Results(String),
+    /// A demon's weights became non-finite or exceeded `health.weight_bound`
+    /// and `health.on_divergence = "stop"`.
+    #[error("run {run}: demon `{demon}` diverged in learning episode {episode} (after {step} steps of that episode, {total_steps} in the run): a weight is {value}, beyond health.weight_bound = {bound}; lower the step sizes or the shaping scale, or set health.on_divergence = \"mark\" to record the demon as diverged and continue")]
+    Diverged {
+        /// Run index.
+        run: usize,
+        /// Demon name.
+        demon: String,
+        /// Learning episode (1-based) in which it was detected.
+        episode: usize,
+        /// Steps of that episode completed when it was detected.
+        step: usize,
+        /// Learning steps of the run so far.
+        total_steps: u64,
+        /// The offending weight.
+        value: f64,
+        /// The configured bound.
+        bound: f64,
+    },
 }
 
 /// Shorthand for `Result<T, HordeError>`.

@@ -10,7 +10,7 @@
 //! Runs are independent and seeded from `(seed, run index)`: results do not
 //! depend on the number of threads or on which thread ran which run.
 
-use crate::config::ExperimentConfig;
+use crate::config::{ExperimentConfig, OnDivergence};
 use crate::env::Environment;
 use crate::error::{HordeError, Result};
 use crate::horde::{Demon, Ensemble, Horde, PolicyRef};
@@ -42,6 +42,23 @@ pub struct Evaluation {
     pub ret: f64,
     /// Steps of the evaluation episode.
     pub steps: usize,
+    /// The policy is (or contains) a demon marked as diverged.
+    pub diverged: bool,
+}
+
+/// A demon marked as diverged (with `health.on_divergence = "mark"`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Divergence {
+    /// Demon index.
+    pub demon: usize,
+    /// Learning episode in which it was detected.
+    pub episode: usize,
+    /// Steps of that episode completed when it was detected (detection
+    /// happens after the step whose reward was non-finite, else at the end
+    /// of the episode).
+    pub step: usize,
+    /// The offending weight.
+    pub value: f64,
 }
 
 /// Everything one run produced.
@@ -53,6 +70,8 @@ pub struct RunResult {
     pub evaluations: Vec<Evaluation>,
     /// Learning transitions processed (environment steps while learning).
     pub learning_steps: u64,
+    /// Demons marked as diverged during the run.
+    pub divergences: Vec<Divergence>,
 }
 
 /// A validated, runnable experiment (see [`ExperimentConfig::build`]).
@@ -177,9 +196,43 @@ impl Experiment {
     }
 
     /// Performs run `run` (deterministic in `(seed, run)`).
+    ///
+    /// With `health.on_divergence = "stop"` a diverging demon ends the run
+    /// with [`HordeError::Diverged`], naming the exact step (the episode in
+    /// which it was detected is replayed with a weight scan after every step).
     pub fn run(&self, run: usize) -> Result<RunResult> {
+        match self.run_inner(run, None) {
+            Err(HordeError::Diverged { episode, .. }) => match self.run_inner(run, Some(episode)) {
+                // the replay scans every step of `episode`: it reports the exact step
+                Err(e) => Err(e),
+                Ok(_) => Err(HordeError::Results(format!(
+                    "internal: run {run} diverged in episode {episode} but not when replayed; this is a determinism bug"
+                ))),
+            },
+            other => other,
+        }
+    }
+
+    /// First demon (not yet marked) with a non-finite weight or one beyond
+    /// the bound: `(demon, offending value)`.
+    fn scan(&self, horde: &Horde, marked: &[Option<usize>]) -> Option<(usize, f64)> {
+        let bound = self.config.health.weight_bound;
+        (0..self.demons.len())
+            .filter(|&d| marked[d].is_none())
+            .find_map(|d| {
+                horde
+                    .learner()
+                    .theta(d)
+                    .into_iter()
+                    .find(|v| !(v.is_finite() && v.abs() <= bound))
+                    .map(|v| (d, v))
+            })
+    }
+
+    fn run_inner(&self, run: usize, pinpoint: Option<usize>) -> Result<RunResult> {
         let seed = self.config.seed;
         let protocol = &self.config.protocol;
+        let stop = self.config.health.on_divergence == OnDivergence::Stop;
         let mut env = self.config.environment.clone();
         let mut eval_env = self.config.environment.clone();
         let mut horde = self.new_horde();
@@ -192,6 +245,8 @@ impl Experiment {
         let mut next = vec![0.0; dim];
         let schedule = protocol.evaluation_episodes();
         let mut evaluations = Vec::with_capacity(schedule.len() * self.policies.len());
+        let mut divergences = Vec::new();
+        let mut marked: Vec<Option<usize>> = vec![None; self.demons.len()];
         let mut learning_steps = 0u64;
         let na = self.num_actions;
         let mut sched = schedule.iter().peekable();
@@ -202,22 +257,57 @@ impl Experiment {
                 &mut eval_env,
                 &mut eval_rng,
                 0,
+                &marked,
                 &mut evaluations,
             )?;
         }
         for episode in 1..=protocol.episodes {
             env.reset(&mut env_rng, &mut obs);
             horde.begin_episode(&obs)?;
-            for _ in 0..protocol.max_steps {
+            let scan_every_step = pinpoint == Some(episode);
+            let mut step = 0;
+            let mut check = |horde: &Horde,
+                             step: usize,
+                             total: u64,
+                             marked: &mut Vec<Option<usize>>|
+             -> Result<()> {
+                while let Some((d, value)) = self.scan(horde, marked) {
+                    if stop {
+                        return Err(HordeError::Diverged {
+                            run,
+                            demon: self.demons[d].name.clone(),
+                            episode,
+                            step,
+                            total_steps: total,
+                            value,
+                            bound: self.config.health.weight_bound,
+                        });
+                    }
+                    marked[d] = Some(episode);
+                    divergences.push(Divergence {
+                        demon: d,
+                        episode,
+                        step,
+                        value,
+                    });
+                }
+                Ok(())
+            };
+            while step < protocol.max_steps {
                 let (a, p) = behaviour.act(&obs, na, &mut beh_rng);
                 let out = env.step(a, &mut env_rng, &mut next)?;
                 horde.learn(a, p, out.reward, &next, out.terminated)?;
                 learning_steps += 1;
+                step += 1;
+                if scan_every_step || !horde.last_rewards().iter().all(|r| r.is_finite()) {
+                    check(&horde, step, learning_steps, &mut marked)?;
+                }
                 if out.terminated {
                     break;
                 }
                 std::mem::swap(&mut obs, &mut next);
             }
+            check(&horde, step, learning_steps, &mut marked)?;
             if sched.peek() == Some(&&episode) {
                 sched.next();
                 self.evaluate_all(
@@ -225,6 +315,7 @@ impl Experiment {
                     &mut eval_env,
                     &mut eval_rng,
                     episode,
+                    &marked,
                     &mut evaluations,
                 )?;
             }
@@ -233,6 +324,7 @@ impl Experiment {
             run,
             evaluations,
             learning_steps,
+            divergences,
         })
     }
 
@@ -242,12 +334,20 @@ impl Experiment {
         env: &mut Box<dyn Environment>,
         rng: &mut dyn Rng,
         episode: usize,
+        marked: &[Option<usize>],
         out: &mut Vec<Evaluation>,
     ) -> Result<()> {
         for (i, (_, kind)) in self.policies.iter().enumerate() {
-            let policy = match kind {
-                PolicyKind::Demon => PolicyRef::Demon(i),
-                PolicyKind::Ensemble => PolicyRef::Ensemble(i - self.demons.len()),
+            let (policy, diverged) = match kind {
+                PolicyKind::Demon => (PolicyRef::Demon(i), marked[i].is_some()),
+                PolicyKind::Ensemble => {
+                    let e = i - self.demons.len();
+                    let bad = self.ensembles[e]
+                        .members
+                        .iter()
+                        .any(|&m| marked[m].is_some());
+                    (PolicyRef::Ensemble(e), bad)
+                }
             };
             let (ret, steps) = self.evaluate(horde, env.as_mut(), policy, rng)?;
             out.push(Evaluation {
@@ -255,6 +355,7 @@ impl Experiment {
                 policy: i,
                 ret,
                 steps,
+                diverged,
             });
         }
         Ok(())

@@ -1,25 +1,29 @@
 //! Results: the evaluation CSV, the summary, and the results folder.
 //!
 //! A results folder holds
-//! - `curves.csv`: one row per evaluation, `run,episode,policy,return,steps`,
-//!   appended and flushed run by run while the experiment runs (a finished
-//!   run is never lost), and rewritten sorted by run when it completes, so
-//!   the final file is identical whatever the thread count;
+//! - `curves.csv`: one row per evaluation,
+//!   `run,episode,policy,return,steps,diverged`, appended and flushed (and
+//!   synced) run by run while the experiment runs, so a finished run is never
+//!   lost; rewritten sorted by run when the experiment completes, so the
+//!   final file is identical whatever the thread count or interruptions;
+//! - `manifest.json`: the config's hash; a folder is resumed only by the
+//!   same config (see [`config_hash`]);
 //! - `summary.json`: per policy, the mean and standard deviation over runs of
 //!   the per-run mean return (the paper's tables), and of the final
 //!   evaluation, plus the mean learning curve; deterministic for a seed;
 //! - `config.toml`: a verbatim copy of the config that produced it;
 //! - `meta.json`: crate version, wall time, threads (not deterministic).
 
+use crate::config::ExperimentConfig;
 use crate::error::{HordeError, Result};
-use crate::experiment::{Experiment, PolicyKind, RunResult};
+use crate::experiment::{Evaluation, Experiment, PolicyKind, RunResult};
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 /// The CSV header of `curves.csv`.
-pub const CURVES_HEADER: &str = "run,episode,policy,return,steps";
+pub const CURVES_HEADER: &str = "run,episode,policy,return,steps,diverged";
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> HordeError + '_ {
     move |e| HordeError::Io {
@@ -60,8 +64,11 @@ pub struct PolicySummary {
     pub policy: String,
     /// Demon or ensemble.
     pub kind: PolicyKind,
-    /// Runs summarised.
+    /// Runs summarised (those in which the policy did not diverge).
     pub runs: usize,
+    /// Runs in which the policy (or a member demon) was marked diverged:
+    /// excluded from the statistics, never averaged in.
+    pub diverged_runs: usize,
     /// Mean over runs of the per-run mean return (the paper's tables).
     pub mean: f64,
     /// Standard deviation over runs of the per-run mean return.
@@ -104,13 +111,14 @@ impl Summary {
                 let mut per_run = Vec::with_capacity(sorted.len());
                 let mut finals = Vec::with_capacity(sorted.len());
                 let mut by_episode = vec![Vec::with_capacity(sorted.len()); episodes.len()];
+                let mut diverged_runs = 0;
                 for r in &sorted {
-                    let rets: Vec<(usize, f64)> = r
-                        .evaluations
-                        .iter()
-                        .filter(|e| e.policy == p)
-                        .map(|e| (e.episode, e.ret))
-                        .collect();
+                    let mine = || r.evaluations.iter().filter(|e| e.policy == p);
+                    if mine().any(|e| e.diverged) {
+                        diverged_runs += 1;
+                        continue;
+                    }
+                    let rets: Vec<(usize, f64)> = mine().map(|e| (e.episode, e.ret)).collect();
                     if rets.is_empty() {
                         continue;
                     }
@@ -136,6 +144,7 @@ impl Summary {
                     policy: name.clone(),
                     kind: *kind,
                     runs: per_run.len(),
+                    diverged_runs,
                     mean,
                     std,
                     final_mean,
@@ -178,42 +187,128 @@ pub fn write_rows(
     for e in &result.evaluations {
         writeln!(
             out,
-            "{},{},{},{},{}",
-            result.run, e.episode, names[e.policy].0, e.ret, e.steps
+            "{},{},{},{},{},{}",
+            result.run,
+            e.episode,
+            names[e.policy].0,
+            e.ret,
+            e.steps,
+            u8::from(e.diverged)
         )?;
     }
     Ok(())
+}
+
+/// The hash that identifies a config's results: FNV-1a (64 bit) of the
+/// config's canonical JSON with `name`, `description` and `protocol.runs`
+/// left out (they do not change any run's result, so a folder can be
+/// resumed with more runs, or by a renamed copy of the config).
+pub fn config_hash(config: &ExperimentConfig) -> String {
+    let mut v = serde_json::to_value(config).unwrap_or(serde_json::Value::Null);
+    if let Some(map) = v.as_object_mut() {
+        map.remove("name");
+        map.remove("description");
+        if let Some(p) = map.get_mut("protocol").and_then(|p| p.as_object_mut()) {
+            p.remove("runs");
+        }
+    }
+    let text = v.to_string();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// What the folder's manifest records.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct Manifest {
+    config_hash: String,
+    horde_version: String,
 }
 
 /// A results folder being written.
 #[derive(Debug)]
 pub struct ResultsDir {
     dir: PathBuf,
-    curves: BufWriter<File>,
+    curves: File,
 }
 
 impl ResultsDir {
-    /// Creates (or empties) `dir` and writes the config copy; `config_text`
-    /// is the config file's text, stored verbatim.
-    pub fn create(dir: &Path, config_text: &str) -> Result<Self> {
+    /// Opens `dir` for `experiment`, whose config file's text is
+    /// `config_text` (stored verbatim as `config.toml`).
+    ///
+    /// - `fresh`: any previous results in `dir` are replaced;
+    /// - otherwise an existing folder is **resumed**: the runs already
+    ///   complete in its `curves.csv` are returned (and must not be run
+    ///   again), a partly written last run is dropped, and a folder written
+    ///   by a different config (see [`config_hash`]) is refused.
+    pub fn open(
+        dir: &Path,
+        config_text: &str,
+        experiment: &Experiment,
+        fresh: bool,
+    ) -> Result<(Self, Vec<RunResult>)> {
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+        let hash = config_hash(experiment.config());
+        let curves_path = dir.join("curves.csv");
+        let manifest_path = dir.join("manifest.json");
+        let mut done = Vec::new();
+        if !fresh && curves_path.exists() {
+            let manifest: Option<Manifest> = std::fs::read_to_string(&manifest_path)
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok());
+            match manifest {
+                Some(m) if m.config_hash == hash => {}
+                Some(m) => {
+                    return Err(HordeError::Results(format!(
+                        "{} holds results of a different config (hash {}; this config has {hash}): \
+                         refusing to mix them; choose another output folder, or overwrite it",
+                        dir.display(),
+                        m.config_hash
+                    )))
+                }
+                None => {
+                    return Err(HordeError::Results(format!(
+                        "{} holds a curves.csv without a readable manifest.json, so it cannot be \
+                         checked against this config: choose another output folder, or overwrite it",
+                        dir.display()
+                    )))
+                }
+            }
+            done = complete_runs(&curves_path, experiment)?;
+        }
         let cfg = dir.join("config.toml");
         std::fs::write(&cfg, config_text).map_err(io_err(&cfg))?;
-        let path = dir.join("curves.csv");
-        let file = OpenOptions::new()
-            .create(true)
-            .write(true)
-            .truncate(true)
-            .open(&path)
-            .map_err(io_err(&path))?;
-        let mut curves = BufWriter::new(file);
-        writeln!(curves, "{CURVES_HEADER}")
-            .and_then(|_| curves.flush())
-            .map_err(io_err(&path))?;
-        Ok(Self {
-            dir: dir.to_path_buf(),
-            curves,
-        })
+        write_json(
+            &manifest_path,
+            &Manifest {
+                config_hash: hash,
+                horde_version: env!("CARGO_PKG_VERSION").to_string(),
+            },
+        )?;
+        // (Re)write curves.csv with exactly the complete runs, atomically.
+        let mut text = format!("{CURVES_HEADER}\n");
+        for r in &done {
+            let mut buf = Vec::new();
+            write_rows(&mut buf, experiment, r).map_err(io_err(&curves_path))?;
+            text.push_str(&String::from_utf8_lossy(&buf));
+        }
+        let tmp = dir.join("curves.csv.tmp");
+        std::fs::write(&tmp, text).map_err(io_err(&tmp))?;
+        std::fs::rename(&tmp, &curves_path).map_err(io_err(&curves_path))?;
+        let curves = OpenOptions::new()
+            .append(true)
+            .open(&curves_path)
+            .map_err(io_err(&curves_path))?;
+        Ok((
+            Self {
+                dir: dir.to_path_buf(),
+                curves,
+            },
+            done,
+        ))
     }
 
     /// The folder.
@@ -221,25 +316,29 @@ impl ResultsDir {
         &self.dir
     }
 
-    /// Appends one finished run to `curves.csv` and flushes it.
+    /// Appends one finished run to `curves.csv` in a single write, then
+    /// syncs it to disk: after a crash a run is either complete or dropped on
+    /// resume, never half counted.
     pub fn append(&mut self, experiment: &Experiment, result: &RunResult) -> Result<()> {
         let path = self.dir.join("curves.csv");
-        write_rows(&mut self.curves, experiment, result)
-            .and_then(|_| self.curves.flush())
-            .and_then(|_| self.curves.get_ref().sync_data())
+        let mut buf = Vec::with_capacity(64 * result.evaluations.len());
+        write_rows(&mut buf, experiment, result).map_err(io_err(&path))?;
+        self.curves
+            .write_all(&buf)
+            .and_then(|_| self.curves.sync_data())
             .map_err(io_err(&path))
     }
 
     /// Rewrites `curves.csv` sorted by run, writes `summary.json` and
     /// `meta.json`; returns the summary.
     pub fn finish(
-        mut self,
+        self,
         experiment: &Experiment,
         results: &mut [RunResult],
         meta: &serde_json::Value,
     ) -> Result<Summary> {
         let path = self.dir.join("curves.csv");
-        self.curves.flush().map_err(io_err(&path))?;
+        drop(self.curves);
         results.sort_by_key(|r| r.run);
         let tmp = self.dir.join("curves.csv.tmp");
         {
@@ -258,6 +357,57 @@ impl ResultsDir {
         write_json(&self.dir.join("meta.json"), meta)?;
         Ok(summary)
     }
+}
+
+/// The runs of `experiment` that are complete in the `curves.csv` at `path`
+/// (every scheduled evaluation of every policy present), as results.
+/// Rows of a partly written run are ignored; rows that do not belong to
+/// this experiment are an error.
+pub fn complete_runs(path: &Path, experiment: &Experiment) -> Result<Vec<RunResult>> {
+    let rows = match read_curves(path) {
+        Ok(rows) => rows,
+        // a file cut inside its last line: keep what parses
+        Err(_) => read_curves_lenient(path)?,
+    };
+    let schedule = experiment.config().protocol.evaluation_episodes();
+    let per_run = schedule.len() * experiment.policies().len();
+    let mut by_run: std::collections::BTreeMap<usize, Vec<Evaluation>> = Default::default();
+    for row in rows {
+        let policy = experiment.policy_index(&row.policy).ok_or_else(|| {
+            HordeError::Results(format!(
+                "{}: policy `{}` is not part of this experiment",
+                path.display(),
+                row.policy
+            ))
+        })?;
+        by_run.entry(row.run).or_default().push(Evaluation {
+            episode: row.episode,
+            policy,
+            ret: row.ret,
+            steps: row.steps,
+            diverged: row.diverged,
+        });
+    }
+    Ok(by_run
+        .into_iter()
+        .filter(|(_, evals)| evals.len() == per_run)
+        .map(|(run, evaluations)| RunResult {
+            run,
+            evaluations,
+            learning_steps: 0,
+            divergences: Vec::new(),
+        })
+        .collect())
+}
+
+fn read_curves_lenient(path: &Path) -> Result<Vec<CurveRow>> {
+    let text = crate::config::read_text(path)?;
+    // drop a last line without its newline (the write was cut)
+    let keep = match text.rfind('\n') {
+        Some(i) => &text[..=i],
+        None => "",
+    };
+    parse_curves(keep, path)
 }
 
 /// Writes `value` as pretty JSON to `path` (via a temporary file and rename).
@@ -282,11 +432,16 @@ pub struct CurveRow {
     pub ret: f64,
     /// Steps of the evaluation episode.
     pub steps: usize,
+    /// The policy was (or contained) a demon marked diverged.
+    pub diverged: bool,
 }
 
 /// Reads a `curves.csv` written by [`ResultsDir`].
 pub fn read_curves(path: &Path) -> Result<Vec<CurveRow>> {
-    let text = crate::config::read_text(path)?;
+    parse_curves(&crate::config::read_text(path)?, path)
+}
+
+fn parse_curves(text: &str, path: &Path) -> Result<Vec<CurveRow>> {
     let bad = |line: usize, what: &str| HordeError::Parse {
         source_name: path.display().to_string(),
         message: format!("line {line}: {what}"),
@@ -302,8 +457,8 @@ pub fn read_curves(path: &Path) -> Result<Vec<CurveRow>> {
             continue;
         }
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 5 {
-            return Err(bad(i + 1, "expected 5 comma-separated fields"));
+        if f.len() != 6 {
+            return Err(bad(i + 1, "expected 6 comma-separated fields"));
         }
         let num = |s: &str, what: &str| {
             s.parse::<f64>()
@@ -315,6 +470,11 @@ pub fn read_curves(path: &Path) -> Result<Vec<CurveRow>> {
             policy: f[2].to_string(),
             ret: num(f[3], "return")?,
             steps: f[4].parse().map_err(|_| bad(i + 1, "bad steps"))?,
+            diverged: match f[5] {
+                "0" => false,
+                "1" => true,
+                _ => return Err(bad(i + 1, "the diverged column must be 0 or 1")),
+            },
         });
     }
     Ok(rows)

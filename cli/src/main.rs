@@ -55,7 +55,9 @@ enum Command {
         /// Worker threads (default: the number of cores).
         #[arg(long)]
         threads: Option<usize>,
-        /// Overwrite an existing results folder.
+        /// Start afresh, replacing any results in the folder (by default an
+        /// existing folder of the same config is resumed: finished runs are
+        /// kept and not run again).
         #[arg(long)]
         force: bool,
         /// No progress bar or summary table.
@@ -184,17 +186,21 @@ fn cmd_run(
             .unwrap_or_else(|| "experiment".into());
         PathBuf::from("results").join(stem)
     });
-    if out.join("curves.csv").exists() && !force {
-        bail!(
-            "{} already holds results (curves.csv); pass --force to overwrite them, or choose another --out",
-            out.display()
-        );
-    }
     let threads = threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .max(1);
-    let mut dir = ResultsDir::create(&out, &text)
-        .with_context(|| format!("cannot create the results folder {}", out.display()))?;
+    let (mut dir, done) = ResultsDir::open(&out, &text, &exp, force)
+        .with_context(|| format!("cannot use the results folder {}", out.display()))?;
+    let finished: std::collections::BTreeSet<usize> = done.iter().map(|r| r.run).collect();
+    let run_ids: Vec<usize> = (0..n_runs).filter(|r| !finished.contains(r)).collect();
+    if !finished.is_empty() && !quiet {
+        eprintln!(
+            "resuming {}: {} run(s) already complete, {} to do",
+            out.display(),
+            finished.len(),
+            run_ids.len()
+        );
+    }
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -207,13 +213,25 @@ fn cmd_run(
         );
         b
     };
+    bar.set_position(finished.len().min(n_runs) as u64);
     let start = Instant::now();
-    let run_ids: Vec<usize> = (0..n_runs).collect();
-    let mut results: Vec<RunResult> = Vec::with_capacity(n_runs);
+    let mut results: Vec<RunResult> = done;
     let mut steps = 0u64;
     exp.run_many(&run_ids, threads, &mut |r| {
         dir.append(&exp, &r)?;
         steps += r.learning_steps;
+        for d in &r.divergences {
+            bar.suspend(|| {
+                eprintln!(
+                    "warning: run {}: demon `{}` diverged in episode {} (step {}; weight {}): marked, excluded from its statistics",
+                    r.run,
+                    exp.demons()[d.demon].name,
+                    d.episode,
+                    d.step,
+                    d.value
+                )
+            });
+        }
         results.push(r);
         bar.inc(1);
         Ok(())
@@ -226,6 +244,7 @@ fn cmd_run(
         "horde_version": env!("CARGO_PKG_VERSION"),
         "config": path.display().to_string(),
         "runs": n_runs,
+        "runs_resumed": finished.len(),
         "threads": threads,
         "wall_time_s": wall,
         "learning_steps": steps,
@@ -236,7 +255,7 @@ fn cmd_run(
     if !quiet {
         println!(
             "{} runs in {:.1} s on {} threads ({:.2e} demon-updates/s); results in {}",
-            n_runs,
+            run_ids.len(),
             wall,
             threads,
             demon_updates / wall.max(1e-9),
@@ -248,13 +267,18 @@ fn cmd_run(
         );
         for p in &summary.policies {
             println!(
-                "{:<18} {:>9} {:>13.1} ± {:<7.1} {:>13.1} ± {:<7.1}",
+                "{:<18} {:>9} {:>13.1} ± {:<7.1} {:>13.1} ± {:<7.1}{}",
                 p.policy,
                 format!("{:?}", p.kind).to_lowercase(),
                 p.mean,
                 p.std,
                 p.final_mean,
-                p.final_std
+                p.final_std,
+                if p.diverged_runs > 0 {
+                    format!("  ({} diverged run(s) excluded)", p.diverged_runs)
+                } else {
+                    String::new()
+                }
             );
         }
     }

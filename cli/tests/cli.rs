@@ -74,7 +74,10 @@ fn run_writes_curves_summary_and_config() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let curves = std::fs::read_to_string(out.join("curves.csv")).expect("curves.csv");
     let mut lines = curves.lines();
-    assert_eq!(lines.next(), Some("run,episode,policy,return,steps"));
+    assert_eq!(
+        lines.next(),
+        Some("run,episode,policy,return,steps,diverged")
+    );
     // 3 runs x 2 evaluations x 3 policies
     assert_eq!(lines.count(), 18);
     let summary: serde_json::Value =
@@ -90,17 +93,34 @@ fn run_writes_curves_summary_and_config() {
         std::fs::read_to_string(out.join("config.toml")).expect("config copy"),
         TINY
     );
-    // A second run into the same folder is refused without --force ...
+    // A second run into the same folder resumes: nothing is run again ...
+    let o = horde(&["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("3 run(s) already complete, 0 to do"));
+    assert_eq!(
+        std::fs::read_to_string(out.join("curves.csv")).expect("curves"),
+        curves
+    );
+    // ... a different config is refused ...
+    let other = write(
+        &dir,
+        "other.toml",
+        &TINY.replace("scale = 10.0", "scale = 11.0"),
+    );
     let o = horde(&[
         "run",
-        cfg.to_str().unwrap(),
+        other.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
         "--quiet",
     ]);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
-    // ... and with --force and --runs 1 it rewrites the same run 0 rows
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("different config"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // ... and with --force and --runs 1 it starts afresh with the same run 0 rows
     let o = horde(&[
         "run",
         cfg.to_str().unwrap(),
@@ -117,6 +137,7 @@ fn run_writes_curves_summary_and_config() {
     let again = std::fs::read_to_string(out.join("curves.csv")).expect("curves.csv");
     let run0: Vec<&str> = curves.lines().filter(|l| l.starts_with("0,")).collect();
     let run0_again: Vec<&str> = again.lines().filter(|l| l.starts_with("0,")).collect();
+    assert_eq!(again.lines().count(), 1 + run0.len());
     assert_eq!(
         run0, run0_again,
         "run 0 must not depend on the number of runs or threads"
