@@ -400,6 +400,60 @@ pub fn complete_runs(path: &Path, experiment: &Experiment) -> Result<Vec<RunResu
         .collect())
 }
 
+/// Merges the result folders `dirs` (shards of one experiment, e.g. from
+/// `horde run --shard K/N` on several machines) into `out`.
+///
+/// Every folder must carry the same config hash; a run present in several
+/// folders must have identical rows. `experiment` is built from the first
+/// folder's `config.toml` (whose text is copied to `out`). The merged
+/// `curves.csv` and `summary.json` are byte-identical to those of one run of
+/// the same runs on one machine. Returns the summary and the merged run ids.
+pub fn merge_dirs(
+    dirs: &[PathBuf],
+    out: &Path,
+    experiment: &Experiment,
+    config_text: &str,
+    meta: &serde_json::Value,
+) -> Result<(Summary, Vec<usize>)> {
+    let hash = config_hash(experiment.config());
+    let mut runs: std::collections::BTreeMap<usize, RunResult> = Default::default();
+    for dir in dirs {
+        let manifest_path = dir.join("manifest.json");
+        let text = crate::config::read_text(&manifest_path)?;
+        let m: Manifest = serde_json::from_str(&text).map_err(|e| HordeError::Parse {
+            source_name: manifest_path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        if m.config_hash != hash {
+            return Err(HordeError::Results(format!(
+                "{} holds results of a different config (hash {}, expected {hash}): shards of different experiments cannot be merged",
+                dir.display(),
+                m.config_hash
+            )));
+        }
+        for r in complete_runs(&dir.join("curves.csv"), experiment)? {
+            match runs.get(&r.run) {
+                Some(prev) if prev.evaluations != r.evaluations => {
+                    return Err(HordeError::Results(format!(
+                        "run {} appears in two folders with different results (the second is {}): refusing to merge",
+                        r.run,
+                        dir.display()
+                    )))
+                }
+                Some(_) => {}
+                None => {
+                    runs.insert(r.run, r);
+                }
+            }
+        }
+    }
+    let ids: Vec<usize> = runs.keys().copied().collect();
+    let mut results: Vec<RunResult> = runs.into_values().collect();
+    let (dir, _) = ResultsDir::open(out, config_text, experiment, true)?;
+    let summary = dir.finish(experiment, &mut results, meta)?;
+    Ok((summary, ids))
+}
+
 fn read_curves_lenient(path: &Path) -> Result<Vec<CurveRow>> {
     let text = crate::config::read_text(path)?;
     // drop a last line without its newline (the write was cut)

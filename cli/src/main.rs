@@ -6,7 +6,9 @@
 //! - `horde rollout --env CONFIG --actions 0,2,1,… [--seed N]` replays an
 //!   action sequence and prints the trajectory as CSV;
 //! - `horde check CONFIG` validates a config and lists its demons and
-//!   ensembles.
+//!   ensembles;
+//! - `horde run CONFIG --shard K/N` runs one shard of the runs, and
+//!   `horde merge --out DIR SHARD…` combines shard folders.
 //!
 //! This binary links every plugin crate of the workspace, so every
 //! registered `type` is available to configs.
@@ -63,6 +65,19 @@ enum Command {
         /// No progress bar or summary table.
         #[arg(long, short)]
         quiet: bool,
+        /// Run only shard K of N (1 <= K <= N): the runs i with i % N == K - 1.
+        /// Combine the shard folders with `horde merge`.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+    },
+    /// Merge result folders (shards of one experiment) into one.
+    Merge {
+        /// The merged results folder (replaced if it exists).
+        #[arg(long)]
+        out: PathBuf,
+        /// The shard folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
     },
     /// Replay an action sequence and print the trajectory as CSV.
     Rollout {
@@ -99,7 +114,9 @@ fn main() -> ExitCode {
             threads,
             force,
             quiet,
-        } => cmd_run(&config, runs, out, threads, force, quiet),
+            shard,
+        } => cmd_run(&config, runs, out, threads, force, quiet, shard.as_deref()),
+        Command::Merge { out, dirs } => cmd_merge(&out, &dirs),
         Command::Rollout {
             env,
             actions,
@@ -171,7 +188,9 @@ fn cmd_run(
     threads: Option<usize>,
     force: bool,
     quiet: bool,
+    shard: Option<&str>,
 ) -> Result<()> {
+    let shard = shard.map(parse_shard).transpose()?;
     let (exp, text) = load(path)?;
     let n_runs = runs.unwrap_or(exp.config().protocol.runs);
     if n_runs == 0 {
@@ -192,7 +211,11 @@ fn cmd_run(
     let (mut dir, done) = ResultsDir::open(&out, &text, &exp, force)
         .with_context(|| format!("cannot use the results folder {}", out.display()))?;
     let finished: std::collections::BTreeSet<usize> = done.iter().map(|r| r.run).collect();
-    let run_ids: Vec<usize> = (0..n_runs).filter(|r| !finished.contains(r)).collect();
+    let in_shard = |r: &usize| shard.is_none_or(|(k, n)| r % n == k - 1);
+    let run_ids: Vec<usize> = (0..n_runs)
+        .filter(in_shard)
+        .filter(|r| !finished.contains(r))
+        .collect();
     if !finished.is_empty() && !quiet {
         eprintln!(
             "resuming {}: {} run(s) already complete, {} to do",
@@ -281,6 +304,50 @@ fn cmd_run(
                 }
             );
         }
+    }
+    Ok(())
+}
+
+/// Parses `K/N` with 1 <= K <= N.
+fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let parsed = s.split_once('/').and_then(|(k, n)| {
+        Some((
+            k.trim().parse::<usize>().ok()?,
+            n.trim().parse::<usize>().ok()?,
+        ))
+    });
+    match parsed {
+        Some((k, n)) if n >= 1 && (1..=n).contains(&k) => Ok((k, n)),
+        _ => bail!("--shard {s}: expected K/N with whole numbers 1 <= K <= N, e.g. --shard 2/8"),
+    }
+}
+
+fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<()> {
+    let first = dirs
+        .first()
+        .context("horde merge needs at least one results folder")?;
+    let (exp, text) = load(&first.join("config.toml"))?;
+    let meta = serde_json::json!({
+        "horde_version": env!("CARGO_PKG_VERSION"),
+        "merged_from": dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>(),
+    });
+    let (summary, ids) = horde::results::merge_dirs(dirs, out, &exp, &text, &meta)
+        .with_context(|| format!("merging into {}", out.display()))?;
+    let expected = exp.config().protocol.runs;
+    let missing: Vec<usize> = (0..expected).filter(|r| !ids.contains(r)).collect();
+    println!(
+        "merged {} runs from {} folders into {}",
+        ids.len(),
+        dirs.len(),
+        out.display()
+    );
+    if !missing.is_empty() {
+        eprintln!(
+            "warning: {} of the config's {expected} runs are missing (first: {:?}); the summary covers the {} present",
+            missing.len(),
+            &missing[..missing.len().min(10)],
+            summary.runs
+        );
     }
     Ok(())
 }

@@ -252,3 +252,78 @@ fn rollout_rejects_an_action_out_of_range() {
     );
     assert!(!err.contains("panicked"));
 }
+
+#[test]
+fn shards_merge_to_the_single_machine_result_bit_for_bit() {
+    let dir = tmp_dir("shards");
+    let cfg = write(&dir, "tiny.toml", &TINY.replace("runs = 3", "runs = 7"));
+    let single = dir.join("single");
+    let o = horde(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        single.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for split in [2usize, 3] {
+        let mut shard_dirs = Vec::new();
+        for k in 1..=split {
+            let d = dir.join(format!("shard-{k}-of-{split}"));
+            let shard = format!("{k}/{split}");
+            let o = horde(&[
+                "run",
+                cfg.to_str().unwrap(),
+                "--out",
+                d.to_str().unwrap(),
+                "--shard",
+                &shard,
+                "--threads",
+                "1",
+                "--quiet",
+            ]);
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            shard_dirs.push(d.to_str().unwrap().to_string());
+        }
+        let merged = dir.join(format!("merged-{split}"));
+        let mut args = vec!["merge", "--out", merged.to_str().unwrap()];
+        args.extend(shard_dirs.iter().map(String::as_str));
+        let o = horde(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("merged 7 runs"));
+        for file in ["curves.csv", "summary.json"] {
+            let a = std::fs::read(single.join(file)).expect("single");
+            let b = std::fs::read(merged.join(file)).expect("merged");
+            assert!(a == b, "{file} differs after a {split}-way split and merge");
+        }
+    }
+    // bad shard specs are clear errors
+    for bad in ["0/3", "4/3", "x", "1/0"] {
+        let o = horde(&["run", cfg.to_str().unwrap(), "--shard", bad, "--quiet"]);
+        assert!(!o.status.success());
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains("expected K/N"),
+            "{bad}"
+        );
+    }
+    // a merge of different experiments is refused
+    let other = write(&dir, "other.toml", &TINY.replace("seed = 3", "seed = 4"));
+    let od = dir.join("other");
+    let o = horde(&[
+        "run",
+        other.to_str().unwrap(),
+        "--out",
+        od.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success());
+    let o = horde(&[
+        "merge",
+        "--out",
+        dir.join("bad-merge").to_str().unwrap(),
+        single.to_str().unwrap(),
+        od.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("different config"));
+}
