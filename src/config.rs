@@ -570,13 +570,16 @@ pub(crate) fn read_text(path: &Path) -> Result<String> {
 /// config (its `[environment]` table is used) or an environment-only config
 /// (a top-level `type = ...`).
 pub fn load_environment(path: &Path) -> Result<Box<dyn Environment>> {
-    let text = read_text(path)?;
-    let origin = path.display().to_string();
+    environment_from_str(&read_text(path)?, &path.display().to_string())
+}
+
+/// [`load_environment`] on a string; `origin` names the source in errors.
+pub fn environment_from_str(text: &str, origin: &str) -> Result<Box<dyn Environment>> {
     let parse_err = |message: String| HordeError::Parse {
-        source_name: origin.clone(),
-        message,
+        source_name: origin.to_string(),
+        message: message.trim_end().to_string(),
     };
-    let value: toml::Table = toml::from_str(&text).map_err(|e| parse_err(e.to_string()))?;
+    let value: toml::Table = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
     let env_value = match value.get("environment") {
         Some(v) => v.clone(),
         None => toml::Value::Table(value),
@@ -586,7 +589,7 @@ pub fn load_environment(path: &Path) -> Result<Box<dyn Environment>> {
         .map_err(|e: toml::de::Error| parse_err(format!("in the environment section: {e}")))?;
     let mut diag = Diagnostics::new();
     diag.scoped("environment", |d| env.validate(d));
-    diag.into_result(&origin)?;
+    diag.into_result(origin)?;
     Ok(env)
 }
 
