@@ -227,7 +227,7 @@ pub enum HordeError {
     Results(String),
     /// A demon's weights became non-finite or exceeded `health.weight_bound`
     /// and `health.on_divergence = "stop"`.
-    #[error("run {run}: demon `{demon}` diverged in learning episode {episode} (after {step} steps of that episode, {total_steps} in the run): a weight is {value}, beyond health.weight_bound = {bound}; lower the step sizes or the shaping scale, or set health.on_divergence = \"mark\" to record the demon as diverged and continue")]
+    #[error("run {run}: demon `{demon}` diverged in learning episode {episode} (after {step} steps of that episode, {total_steps} in the run): a weight is {value:e}, beyond health.weight_bound = {bound:e}; lower the step sizes or the shaping scale, or set health.on_divergence = \"mark\" to record the demon as diverged and continue")]
     Diverged {
         /// Run index.
         run: usize,
