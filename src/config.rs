@@ -127,11 +127,13 @@ pub enum OnDivergence {
 /// Numerical health checks of the learners.
 ///
 /// After every learning step the Horde checks that every demon's shaped
-/// reward is finite, and after every learning episode (and on the step at
-/// which a reward went bad) it scans every demon's weights: a non-finite
-/// weight, or one whose magnitude exceeds `weight_bound`, is a divergence.
-/// When one is found the episode is replayed from the start of the run with
-/// a scan after every step, so the report names the exact step.
+/// reward is finite; before every evaluation, at the end of the run, and
+/// right after a non-finite reward, it scans every demon's weights: a
+/// non-finite weight, or one whose magnitude exceeds `weight_bound`, is a
+/// divergence. In `stop` mode the step at which the scan first fails is then
+/// found by bisection over deterministic replays of the run's learning, so
+/// the report names the exact step (when the excursion persists, as
+/// divergence does). Evaluations never see an unchecked demon.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HealthConfig {

@@ -3,8 +3,11 @@
 //! A run learns for `protocol.episodes` episodes from the behaviour policy's
 //! stream; after every `evaluate_every` episodes it evaluates each demon's
 //! greedy policy and each ensemble once from the start state, without
-//! learning, on a separate copy of the environment and with its own random
-//! stream (so evaluating more policies never changes what the demons learn).
+//! learning, on a separate copy of the environment and with a random stream
+//! of its own per policy, keyed by the policy's name: evaluating more
+//! policies changes neither what the demons learn nor how any other policy
+//! is evaluated, so a demon or ensemble gives the same numbers alone or in a
+//! larger Horde.
 //! A policy's *return* is the sum of the task's unshaped rewards.
 //!
 //! Runs are independent and seeded from `(seed, run index)`: results do not
@@ -15,9 +18,10 @@ use crate::env::Environment;
 use crate::error::{HordeError, Result};
 use crate::horde::{Demon, Ensemble, Horde, PolicyRef};
 use crate::potential::Potential;
-use crate::rng::{run_rng, Stream};
+use crate::rng::{mix64, run_rng, run_seed, Pcg64, Stream};
 use crate::space::ObservationSpace;
 use rand::Rng;
+use rand::SeedableRng;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
 
@@ -54,8 +58,8 @@ pub struct Divergence {
     /// Learning episode in which it was detected.
     pub episode: usize,
     /// Steps of that episode completed when it was detected (detection
-    /// happens after the step whose reward was non-finite, else at the end
-    /// of the episode).
+    /// happens right after a step whose shaped reward was non-finite, else
+    /// at the scan before the next evaluation or at the end of the run).
     pub step: usize,
     /// The offending weight.
     pub value: f64,
@@ -72,6 +76,43 @@ pub struct RunResult {
     pub learning_steps: u64,
     /// Demons marked as diverged during the run.
     pub divergences: Vec<Divergence>,
+}
+
+/// The evaluation stream of the policy called `name` in run `run`.
+fn policy_rng(seed: u64, run: usize, name: &str) -> Pcg64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in name.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    Pcg64::seed_from_u64(mix64(run_seed(seed, run as u64, Stream::Evaluation) ^ h))
+}
+
+/// How [`Experiment::run_inner`] ended.
+enum Inner {
+    Finished(RunResult),
+    Stopped {
+        horde: Horde,
+        episode: usize,
+        step: usize,
+    },
+}
+
+/// Why [`Experiment::run_inner`] halted.
+enum Halt {
+    Error(HordeError),
+    /// A health scan failed after learning step `bad`; the last passed scan
+    /// was after step `clean`.
+    Diverged {
+        clean: u64,
+        bad: u64,
+    },
+}
+
+impl<E: Into<HordeError>> From<E> for Halt {
+    fn from(e: E) -> Self {
+        Halt::Error(e.into())
+    }
 }
 
 /// A validated, runnable experiment (see [`ExperimentConfig::build`]).
@@ -198,18 +239,69 @@ impl Experiment {
     /// Performs run `run` (deterministic in `(seed, run)`).
     ///
     /// With `health.on_divergence = "stop"` a diverging demon ends the run
-    /// with [`HordeError::Diverged`], naming the exact step (the episode in
-    /// which it was detected is replayed with a weight scan after every step).
+    /// with [`HordeError::Diverged`], naming the step at which its weights
+    /// first failed the check: the weights are scanned before every
+    /// evaluation and at the end of the run (and right after a non-finite
+    /// shaped reward), and on a failed scan the step is found by bisection
+    /// over deterministic replays of the run's learning (exact when the
+    /// excursion persists, as divergence does).
     pub fn run(&self, run: usize) -> Result<RunResult> {
         match self.run_inner(run, None) {
-            Err(HordeError::Diverged { episode, .. }) => match self.run_inner(run, Some(episode)) {
-                // the replay scans every step of `episode`: it reports the exact step
-                Err(e) => Err(e),
-                Ok(_) => Err(HordeError::Results(format!(
-                    "internal: run {run} diverged in episode {episode} but not when replayed; this is a determinism bug"
-                ))),
+            Ok(Inner::Finished(r)) => Ok(r),
+            Ok(Inner::Stopped { .. }) => Err(HordeError::Results(
+                "internal: a full run stopped early".into(),
+            )),
+            Err(Halt::Error(e)) => Err(e),
+            Err(Halt::Diverged { clean, bad }) => Err(self.pinpoint(run, clean, bad)),
+        }
+    }
+
+    /// Bisects `(clean, bad]` (learning steps of run `run`) for the first
+    /// step after which a weight scan fails, and reports it.
+    fn pinpoint(&self, run: usize, mut clean: u64, mut bad: u64) -> HordeError {
+        let probe =
+            |t: u64| -> std::result::Result<(Option<(usize, f64)>, usize, usize), HordeError> {
+                match self.run_inner(run, Some(t)) {
+                    Ok(Inner::Stopped {
+                        horde,
+                        episode,
+                        step,
+                    }) => Ok((
+                        self.scan(&horde, &vec![None; self.demons.len()]),
+                        episode,
+                        step,
+                    )),
+                    Ok(Inner::Finished(_)) => Err(HordeError::Results(format!(
+                        "internal: replay of run {run} ended before step {t}"
+                    ))),
+                    Err(Halt::Error(e)) => Err(e),
+                    Err(Halt::Diverged { .. }) => Err(HordeError::Results(
+                        "internal: a replay does not check health".into(),
+                    )),
+                }
+            };
+        while bad - clean > 1 {
+            let mid = clean + (bad - clean) / 2;
+            match probe(mid) {
+                Ok((Some(_), _, _)) => bad = mid,
+                Ok((None, _, _)) => clean = mid,
+                Err(e) => return e,
+            }
+        }
+        match probe(bad) {
+            Ok((Some((d, value)), episode, step)) => HordeError::Diverged {
+                run,
+                demon: self.demons[d].name.clone(),
+                episode,
+                step,
+                total_steps: bad,
+                value,
+                bound: self.config.health.weight_bound,
             },
-            other => other,
+            Ok((None, _, _)) => HordeError::Results(format!(
+                "internal: run {run} failed a health check at step {bad} but not when replayed; this is a determinism bug"
+            )),
+            Err(e) => e,
         }
     }
 
@@ -229,17 +321,29 @@ impl Experiment {
             })
     }
 
-    fn run_inner(&self, run: usize, pinpoint: Option<usize>) -> Result<RunResult> {
+    /// The run's learning and evaluation. With `until = Some(t)` it only
+    /// learns (no evaluation, no health checks) and stops after `t` learning
+    /// steps, returning the Horde: the replay used to pinpoint divergence.
+    /// Learning never depends on evaluation (separate random streams and
+    /// environment copies), so a replay reproduces the run's weights exactly.
+    fn run_inner(&self, run: usize, until: Option<u64>) -> std::result::Result<Inner, Halt> {
         let seed = self.config.seed;
         let protocol = &self.config.protocol;
         let stop = self.config.health.on_divergence == OnDivergence::Stop;
+        let replay = until.is_some();
         let mut env = self.config.environment.clone();
         let mut eval_env = self.config.environment.clone();
         let mut horde = self.new_horde();
         let behaviour = self.config.behaviour.as_ref();
         let mut beh_rng = run_rng(seed, run as u64, Stream::Behaviour);
         let mut env_rng = run_rng(seed, run as u64, Stream::Environment);
-        let mut eval_rng = run_rng(seed, run as u64, Stream::Evaluation);
+        // One evaluation stream per policy, keyed by its name: a policy's
+        // evaluations do not depend on which other policies are evaluated.
+        let mut eval_rngs: Vec<Pcg64> = self
+            .policies
+            .iter()
+            .map(|(name, _)| policy_rng(seed, run, name))
+            .collect();
         let dim = self.space.len();
         let mut obs = vec![0.0; dim];
         let mut next = vec![0.0; dim];
@@ -248,39 +352,38 @@ impl Experiment {
         let mut divergences = Vec::new();
         let mut marked: Vec<Option<usize>> = vec![None; self.demons.len()];
         let mut learning_steps = 0u64;
+        let mut clean_at = 0u64;
         let na = self.num_actions;
         let mut sched = schedule.iter().peekable();
         if sched.peek() == Some(&&0) {
             sched.next();
-            self.evaluate_all(
-                &mut horde,
-                &mut eval_env,
-                &mut eval_rng,
-                0,
-                &marked,
-                &mut evaluations,
-            )?;
+            if !replay {
+                self.evaluate_all(
+                    &mut horde,
+                    &mut eval_env,
+                    &mut eval_rngs,
+                    0,
+                    &marked,
+                    &mut evaluations,
+                )?;
+            }
         }
         for episode in 1..=protocol.episodes {
             env.reset(&mut env_rng, &mut obs);
             horde.begin_episode(&obs)?;
-            let scan_every_step = pinpoint == Some(episode);
             let mut step = 0;
+            // Scans the weights; in stop mode a failure halts the run for pinpointing.
             let mut check = |horde: &Horde,
                              step: usize,
                              total: u64,
+                             clean_at: &mut u64,
                              marked: &mut Vec<Option<usize>>|
-             -> Result<()> {
+             -> std::result::Result<(), Halt> {
                 while let Some((d, value)) = self.scan(horde, marked) {
                     if stop {
-                        return Err(HordeError::Diverged {
-                            run,
-                            demon: self.demons[d].name.clone(),
-                            episode,
-                            step,
-                            total_steps: total,
-                            value,
-                            bound: self.config.health.weight_bound,
+                        return Err(Halt::Diverged {
+                            clean: *clean_at,
+                            bad: total,
                         });
                     }
                     marked[d] = Some(episode);
@@ -291,6 +394,7 @@ impl Experiment {
                         value,
                     });
                 }
+                *clean_at = total;
                 Ok(())
             };
             while step < protocol.max_steps {
@@ -299,40 +403,52 @@ impl Experiment {
                 horde.learn(a, p, out.reward, &next, out.terminated)?;
                 learning_steps += 1;
                 step += 1;
-                if scan_every_step || !horde.last_rewards().iter().all(|r| r.is_finite()) {
-                    check(&horde, step, learning_steps, &mut marked)?;
+                if until == Some(learning_steps) {
+                    return Ok(Inner::Stopped {
+                        horde,
+                        episode,
+                        step,
+                    });
+                }
+                if !replay && !horde.last_rewards().iter().all(|r| r.is_finite()) {
+                    check(&horde, step, learning_steps, &mut clean_at, &mut marked)?;
                 }
                 if out.terminated {
                     break;
                 }
                 std::mem::swap(&mut obs, &mut next);
             }
-            check(&horde, step, learning_steps, &mut marked)?;
-            if sched.peek() == Some(&&episode) {
+            let evaluate_now = sched.peek() == Some(&&episode);
+            if !replay && (evaluate_now || episode == protocol.episodes) {
+                check(&horde, step, learning_steps, &mut clean_at, &mut marked)?;
+            }
+            if evaluate_now {
                 sched.next();
-                self.evaluate_all(
-                    &mut horde,
-                    &mut eval_env,
-                    &mut eval_rng,
-                    episode,
-                    &marked,
-                    &mut evaluations,
-                )?;
+                if !replay {
+                    self.evaluate_all(
+                        &mut horde,
+                        &mut eval_env,
+                        &mut eval_rngs,
+                        episode,
+                        &marked,
+                        &mut evaluations,
+                    )?;
+                }
             }
         }
-        Ok(RunResult {
+        Ok(Inner::Finished(RunResult {
             run,
             evaluations,
             learning_steps,
             divergences,
-        })
+        }))
     }
 
     fn evaluate_all(
         &self,
         horde: &mut Horde,
         env: &mut Box<dyn Environment>,
-        rng: &mut dyn Rng,
+        rngs: &mut [Pcg64],
         episode: usize,
         marked: &[Option<usize>],
         out: &mut Vec<Evaluation>,
@@ -349,7 +465,7 @@ impl Experiment {
                     (PolicyRef::Ensemble(e), bad)
                 }
             };
-            let (ret, steps) = self.evaluate(horde, env.as_mut(), policy, rng)?;
+            let (ret, steps) = self.evaluate(horde, env.as_mut(), policy, &mut rngs[i])?;
             out.push(Evaluation {
                 episode,
                 policy: i,

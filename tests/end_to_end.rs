@@ -86,3 +86,48 @@ fn results_do_not_depend_on_the_thread_count() {
     // and runs really differ from each other (the seeds are used)
     assert_ne!(one[0].evaluations, one[1].evaluations);
 }
+
+/// A policy's results do not depend on which other demons and ensembles
+/// share its Horde: learning sees the same stream, and each policy has its
+/// own evaluation stream.
+#[test]
+fn a_policy_gives_the_same_results_alone_or_in_a_larger_horde() {
+    let path = workspace_root().join("experiments/mountain_car_quick.toml");
+    let full = ExperimentConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let mut small = full.clone();
+    small.demons.retain(|d| d.name != "base");
+    small.ensembles.retain(|e| e.name == "E2");
+    let mut full = full;
+    for cfg in [&mut full, &mut small] {
+        cfg.protocol.runs = 3;
+        cfg.protocol.episodes = 15;
+    }
+    let full = full.build("full").unwrap_or_else(|e| panic!("{e}"));
+    let small = small.build("small").unwrap_or_else(|e| panic!("{e}"));
+    assert!(small.policies().len() < full.policies().len());
+    let a = run_all(&full, 3, 2);
+    let b = run_all(&small, 3, 2);
+    for name in ["d1", "d2", "d3", "E2"] {
+        let pf = full.policy_index(name).expect("in full");
+        let ps = small.policy_index(name).expect("in small");
+        for (ra, rb) in a.iter().zip(&b) {
+            let ea: Vec<_> = ra
+                .evaluations
+                .iter()
+                .filter(|e| e.policy == pf)
+                .map(|e| (e.episode, e.ret, e.steps))
+                .collect();
+            let eb: Vec<_> = rb
+                .evaluations
+                .iter()
+                .filter(|e| e.policy == ps)
+                .map(|e| (e.episode, e.ret, e.steps))
+                .collect();
+            assert_eq!(
+                ea, eb,
+                "{name} in run {} depends on the other policies",
+                ra.run
+            );
+        }
+    }
+}
