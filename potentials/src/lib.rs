@@ -1,7 +1,8 @@
 //! # horde-potentials
 //!
 //! Shaping potentials for [`horde`]: the three Mountain Car heuristics of
-//! Harutyunyan et al. (2015, Φ₁–Φ₃ of the Mountain Car section) and generic
+//! Harutyunyan et al. (2015, Φ₁–Φ₃ of the Mountain Car section), the two
+//! Cart-Pole heuristics (Φ₁, Φ₂ of its Cart-Pole section) and generic
 //! combinators, all registered with typetag so a config names them with
 //! `type = "..."`.
 //!
@@ -10,6 +11,8 @@
 //! | [`position`](Position) | `x̄`, the position normalised onto `[0, 1]` (paper Φ₁) | `[0, 1]` |
 //! | [`height`](Height) | `h̄`, `h = sin(3x)` normalised onto `[0, 1]` (paper Φ₂) | `[0, 1]` |
 //! | [`speed`](Speed) | `|v̄|²`, the squared normalised velocity (paper Φ₃) | `[0, 1]` |
+//! | [`angle`](Angle) | `−|ξ̄|²`, the squared normalised pole angle (Cart-Pole Φ₁) | `[−1, 0]` |
+//! | [`angular_speed`](AngularSpeed) | `−|ξ̇̄|²`, the squared normalised angular velocity (Cart-Pole Φ₂) | `[−1, 0]` |
 //! | [`squared_normalised`](SquaredNormalised) | `±ȳ²` for any dimension `y` | `[0, 1]` or `[−1, 0]` |
 //! | [`scaled`](Scaled) | `factor · Φ` | |
 //! | [`sum`](Sum) | `Σᵢ Φᵢ` | |
@@ -66,10 +69,9 @@
 //!
 //! A potential over one normalised dimension is a few lines on top of
 //! [`BoundDim`], which does the name lookup, the error reporting and the
-//! normalisation: e.g. Cart-Pole's `Φ = −(normalised |ξ|)²` is already
-//! `{ type = "squared_normalised", dim = "angle", sign = "negative" }`, and a
-//! dedicated `type = "angle"` would be a struct wrapping [`SquaredNormalised`]
-//! with another default `dim`, like [`Speed`].
+//! normalisation: e.g. Cart-Pole's [`Angle`] is
+//! `{ type = "squared_normalised", dim = "theta", sign = "negative" }` with
+//! its own name and default `dim`.
 //!
 //! The registrations are linked only when this crate is: a binary that names
 //! these types only in configs must still write `use horde_potentials as _;`.
@@ -457,6 +459,100 @@ impl Potential for SquaredNormalised {
 }
 
 // ---------------------------------------------------------------------------
+// The paper's Cart-Pole potentials
+// ---------------------------------------------------------------------------
+
+fn default_angle_dim() -> String {
+    "theta".into()
+}
+fn default_angular_velocity_dim() -> String {
+    "theta_dot".into()
+}
+
+fn negative_square_abs(bound: &Option<BoundDim>, obs: &[f64]) -> f64 {
+    value_of(bound, obs, |b, y| -b.abs(y).powi(2))
+}
+
+/// Cart-Pole Φ₁ of the paper: `Φ = −|ξ̄|²` with `|ξ̄| = |ξ| / max(|low|,
+/// |high|)` over the angle dimension's bounds ("discourage angles far from
+/// the equilibrium"). With `horde-cartpole`'s bounds `[−π/4, π/4]` (the
+/// failure angle) that is `|ξ̄| = |ξ| / (π/4)`: upright is 0, a pole about to
+/// drop is −1, and angles beyond the bounds are clamped to −1.
+///
+/// Identical to `{ type = "squared_normalised", dim = "theta", sign =
+/// "negative" }` ([`SquaredNormalised`]). Config: `type = "angle"`, `dim`
+/// (default `"theta"`, the name `horde-cartpole` gives the angle).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Angle {
+    /// Name of the angle dimension (default `theta`).
+    #[serde(default = "default_angle_dim")]
+    pub dim: String,
+    #[serde(skip)]
+    bound: Option<BoundDim>,
+}
+
+impl Default for Angle {
+    fn default() -> Self {
+        Self {
+            dim: default_angle_dim(),
+            bound: None,
+        }
+    }
+}
+
+#[typetag::serde(name = "angle")]
+impl Potential for Angle {
+    fn bind(&mut self, space: &ObservationSpace, diag: &mut Diagnostics) {
+        self.bound = BoundDim::resolve(space, &self.dim, "dim", diag);
+    }
+
+    fn value(&self, obs: &[f64]) -> f64 {
+        negative_square_abs(&self.bound, obs)
+    }
+}
+
+/// Cart-Pole Φ₂ of the paper: `Φ = −|ξ̇̄|²` with `|ξ̇̄| = |ξ̇| / max(|low|,
+/// |high|)` over the angular-velocity dimension's bounds ("discourage high
+/// speeds, which are likelier to result in dropping the pole"). With
+/// `horde-cartpole`'s default bounds `[−3, 3]` rad/s that is
+/// `|ξ̇̄| = |ξ̇| / 3`, clamped to 1 beyond the bound (the env's
+/// `angular_velocity_bound` sets it).
+///
+/// Identical to `{ type = "squared_normalised", dim = "theta_dot", sign =
+/// "negative" }`. Config: `type = "angular_speed"`, `dim` (default
+/// `"theta_dot"`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AngularSpeed {
+    /// Name of the angular-velocity dimension (default `theta_dot`).
+    #[serde(default = "default_angular_velocity_dim")]
+    pub dim: String,
+    #[serde(skip)]
+    bound: Option<BoundDim>,
+}
+
+impl Default for AngularSpeed {
+    fn default() -> Self {
+        Self {
+            dim: default_angular_velocity_dim(),
+            bound: None,
+        }
+    }
+}
+
+#[typetag::serde(name = "angular_speed")]
+impl Potential for AngularSpeed {
+    fn bind(&mut self, space: &ObservationSpace, diag: &mut Diagnostics) {
+        self.bound = BoundDim::resolve(space, &self.dim, "dim", diag);
+    }
+
+    fn value(&self, obs: &[f64]) -> f64 {
+        negative_square_abs(&self.bound, obs)
+    }
+}
+
+// ---------------------------------------------------------------------------
 // Combinators
 // ---------------------------------------------------------------------------
 
@@ -712,6 +808,61 @@ mod tests {
         for o in grid() {
             assert_eq!(a.value(&o), b.value(&o));
         }
+    }
+
+    fn cp_space() -> ObservationSpace {
+        ObservationSpace::new(vec![
+            Dimension::new("x", -4.0, 4.0),
+            Dimension::new("x_dot", -3.0, 3.0),
+            Dimension::new("theta", -0.25 * PI, 0.25 * PI),
+            Dimension::new("theta_dot", -3.0, 3.0),
+        ])
+    }
+
+    fn cp_bound(s: &str) -> Box<dyn Potential> {
+        let mut p = parse(s);
+        let mut diag = Diagnostics::new();
+        p.bind(&cp_space(), &mut diag);
+        assert!(diag.is_empty(), "{:?}", diag.issues());
+        p
+    }
+
+    #[test]
+    fn cart_pole_potentials_known_points_and_equivalence() {
+        let angle = cp_bound("type = \"angle\"");
+        let speed = cp_bound("type = \"angular_speed\"");
+        assert_eq!(angle.value(&[1.0, 2.0, 0.0, 2.5]), 0.0);
+        assert!((angle.value(&[1.0, 2.0, -0.125 * PI, 2.5]) + 0.25).abs() < 1e-15);
+        assert_eq!(angle.value(&[0.0, 0.0, 0.25 * PI, 0.0]), -1.0);
+        assert_eq!(angle.value(&[0.0, 0.0, -2.0, 0.0]), -1.0); // clamped
+        assert_eq!(speed.value(&[0.0, 0.0, 0.3, 0.0]), 0.0);
+        assert!((speed.value(&[0.0, 0.0, 0.3, -1.5]) + 0.25).abs() < 1e-15);
+        assert_eq!(speed.value(&[0.0, 0.0, 0.3, 7.0]), -1.0);
+        let sq_angle =
+            cp_bound("type = \"squared_normalised\"\ndim = \"theta\"\nsign = \"negative\"");
+        let sq_speed =
+            cp_bound("type = \"squared_normalised\"\ndim = \"theta_dot\"\nsign = \"negative\"");
+        for i in 0..=40 {
+            for j in 0..=40 {
+                let o = [0.3, -1.0, -1.0 + 0.05 * i as f64, -4.0 + 0.2 * j as f64];
+                assert_eq!(angle.value(&o), sq_angle.value(&o));
+                assert_eq!(speed.value(&o), sq_speed.value(&o));
+                assert!((-1.0..=0.0).contains(&angle.value(&o)));
+                assert!((-1.0..=0.0).contains(&speed.value(&o)));
+            }
+        }
+        // round trip, defaults written out, unknown dims and fields rejected
+        let text = toml::to_string(&angle).unwrap();
+        assert!(text.contains("dim = \"theta\""), "{text}");
+        assert_eq!(toml::to_string(&parse(&text)).unwrap(), text);
+        let got = bind_issues("type = \"angular_speed\"\ndim = \"omega\"", &cp_space());
+        assert_eq!(
+            got,
+            ["field `potentials.p.dim`: unknown dimension `omega`: the observation space has `x`, `x_dot`, `theta`, `theta_dot`"]
+        );
+        assert!(
+            toml::from_str::<Box<dyn Potential>>("type = \"angle\"\nsign = \"negative\"").is_err()
+        );
     }
 
     #[test]
