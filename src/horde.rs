@@ -4,7 +4,9 @@
 //! the features of `s'`, each potential's `Φ(s')`, the behaviour
 //! probability. Only the reward differs per demon:
 //! `r_d = r + c_d·(γΦ_d(s') − Φ_d(s))` (with `Φ(terminal) = 0` by default).
-//! The learner then updates every demon in one call.
+//! The learner then updates every demon in one call, and an ensemble reads
+//! all its members' action values in one [`OffPolicyLearner::q_members`]
+//! pass.
 
 use crate::error::FeatureError;
 use crate::features::FeatureMap;
@@ -205,6 +207,14 @@ impl Horde {
         Ok(())
     }
 
+    /// Writes every demon's `Q(obs, ·)` into `out` (demons × actions,
+    /// row-major) in one pass of the learner.
+    pub fn q_all(&mut self, obs: &[f64], out: &mut [f64]) -> Result<(), FeatureError> {
+        self.features.active(obs, &mut self.x_eval)?;
+        self.learner.q_all(&self.x_eval, self.num_actions, out);
+        Ok(())
+    }
+
     /// The action `policy` takes at `obs` (ties broken at random with `rng`).
     pub fn act(
         &mut self,
@@ -223,10 +233,155 @@ impl Horde {
             PolicyRef::Ensemble(e) => {
                 let ens = &self.ensembles[e];
                 let q = &mut self.q_eval[..ens.members.len() * na];
-                for (row, &d) in q.chunks_exact_mut(na).zip(&ens.members) {
-                    self.learner.q_values(d, &self.x_eval, row);
-                }
+                // One pass over the active rows for every member (the
+                // batched learner reads each row once).
+                self.learner.q_members(&ens.members, &self.x_eval, na, q);
                 Ok(vote(ens.rule.as_ref(), q, na, &mut self.prefs, rng))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::{mountain_car_tile_coder, MountainCarDynamics};
+    use crate::learner::{GqLambda, GreedyTies, Layout, Tdc};
+    use crate::rng::{run_rng, Stream};
+    use crate::voting::{Majority, Rank};
+    use rand::RngExt;
+    use serde::{Deserialize, Serialize};
+
+    /// One of the paper's Mountain Car potentials in closed form (test only).
+    #[derive(Clone, Debug, Serialize, Deserialize)]
+    struct TestPotential {
+        k: usize,
+    }
+
+    #[typetag::serde(name = "horde_test_mountain_car_potential")]
+    impl Potential for TestPotential {
+        fn value(&self, obs: &[f64]) -> f64 {
+            MountainCarDynamics::potentials(obs[0], obs[1])[self.k]
+        }
+    }
+
+    /// A small experiment through the Horde: 40 learning episodes of
+    /// uniform-random behaviour on Mountain Car (cut at 1000 steps), and
+    /// every 5 episodes an evaluation of each demon's greedy policy and of
+    /// both ensembles. Returns every evaluation `(policy, steps, hash of its
+    /// actions)` and the final weights.
+    /// Every evaluation `(policy, steps, action hash)` and every demon's θ.
+    type Outcome = (Vec<(usize, usize, u64)>, Vec<Vec<f64>>);
+
+    fn run(learner: Box<dyn OffPolicyLearner>) -> Outcome {
+        let potentials: Vec<Box<dyn Potential>> = (0..3)
+            .map(|k| Box::new(TestPotential { k }) as Box<dyn Potential>)
+            .collect();
+        let mut demons = vec![Demon {
+            name: "base".into(),
+            potential: None,
+            scale: 0.0,
+        }];
+        for k in 0..3 {
+            for c in [10.0, 50.0, 300.0] {
+                demons.push(Demon {
+                    name: format!("{k}@{c}"),
+                    potential: Some(k),
+                    scale: c,
+                });
+            }
+        }
+        let ensembles = vec![
+            Ensemble {
+                name: "rank".into(),
+                members: vec![2, 5, 8],
+                rule: Box::new(Rank {}),
+            },
+            Ensemble {
+                name: "majority".into(),
+                members: (0..demons.len()).collect(),
+                rule: Box::new(Majority {}),
+            },
+        ];
+        let nd = demons.len();
+        let mut horde = Horde::new(
+            Box::new(mountain_car_tile_coder()),
+            learner,
+            potentials,
+            demons,
+            ensembles,
+            TerminalPotential::Zero,
+            3,
+        );
+        let mut beh = run_rng(5, 0, Stream::Behaviour);
+        let mut eval = run_rng(5, 0, Stream::Evaluation);
+        let mut env = MountainCarDynamics::new();
+        let mut evaluations = Vec::new();
+        for episode in 1..=40 {
+            env.reset();
+            assert!(horde.begin_episode(&[env.x, env.v]).is_ok());
+            for _ in 0..1000 {
+                let a = beh.random_range(0..3usize);
+                let done = env.step(a);
+                assert!(horde
+                    .learn(a, 1.0 / 3.0, -1.0, &[env.x, env.v], done)
+                    .is_ok());
+                if done {
+                    break;
+                }
+            }
+            if episode % 5 == 0 {
+                let policies = (0..nd)
+                    .map(PolicyRef::Demon)
+                    .chain((0..2).map(PolicyRef::Ensemble));
+                for (p, policy) in policies.enumerate() {
+                    let mut e = MountainCarDynamics::new();
+                    let mut hash = 0u64;
+                    let mut steps = 0;
+                    while steps < 1000 {
+                        let a = horde.act(policy, &[e.x, e.v], &mut eval);
+                        let a = a.unwrap_or(usize::MAX);
+                        hash = hash.wrapping_mul(31).wrapping_add(a as u64 + 1);
+                        steps += 1;
+                        if e.step(a.min(2)) {
+                            break;
+                        }
+                    }
+                    evaluations.push((p, steps, hash));
+                }
+            }
+        }
+        let theta = (0..nd).map(|d| horde.learner().theta(d)).collect();
+        (evaluations, theta)
+    }
+
+    #[test]
+    fn both_layouts_give_identical_runs_through_the_horde() {
+        for ties in [GreedyTies::Uniform, GreedyTies::First] {
+            let gq = |layout| {
+                Box::new(
+                    GqLambda::new(0.1, 0.0001, 0.99, 0.4)
+                        .with_ties(ties)
+                        .with_layout(layout),
+                ) as Box<dyn OffPolicyLearner>
+            };
+            let tdc = |layout| {
+                Box::new(
+                    Tdc::new(0.1, 0.0001, 0.99)
+                        .with_ties(ties)
+                        .with_layout(layout),
+                ) as Box<dyn OffPolicyLearner>
+            };
+            for make in [&gq as &dyn Fn(Layout) -> Box<dyn OffPolicyLearner>, &tdc] {
+                let (ev_fast, th_fast) = run(make(Layout::Batched));
+                let (ev_ref, th_ref) = run(make(Layout::PerDemon));
+                assert_eq!(ev_fast, ev_ref, "evaluations differ ({ties:?})");
+                for (a, b) in th_fast.iter().zip(&th_ref) {
+                    let same = a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+                    assert!(same, "weights differ ({ties:?})");
+                }
+                // The runs learned something: some evaluation reached the goal.
+                assert!(ev_fast.iter().any(|&(_, steps, _)| steps < 1000));
             }
         }
     }

@@ -2,8 +2,9 @@
 //! hyper-parameters, and the sparse eligibility trace the trace-based
 //! learners of this module share.
 
+use super::batched::GqBatched;
 use super::{
-    greedy_policy, validate_common, GreedyTies, LearnerShape, OffPolicyLearner, StepSizes,
+    greedy_policy, validate_common, GreedyTies, Layout, LearnerShape, OffPolicyLearner, StepSizes,
     Transition,
 };
 use crate::error::Diagnostics;
@@ -77,20 +78,30 @@ use serde::{Deserialize, Serialize};
 /// transition of a truncated episode (so it bootstraps from `s'`) and then
 /// calls `start_episode`.
 ///
-/// ## Cost
+/// ## Layout and cost
 ///
-/// Traces are sparse: each demon keeps a dense trace array plus the list of
-/// its non-zero indices, and a cut (`γλρ = 0`) clears only the listed
-/// entries. An update costs `O(num_demons · (num_actions · num_active +
-/// trace length))` and allocates nothing (scratch space is allocated in
+/// With `layout = "batched"` (the default, [`Layout::Batched`]) the weights
+/// of all demons are stored feature-major and the traces are one shared
+/// history of active features with a per-demon cut (see the module
+/// `learner::batched` and `docs/performance.md`); one step costs a few
+/// passes over `O(num_actions · num_active + union trace length)` contiguous
+/// rows of `num_demons` values. With `layout = "per_demon"`
+/// ([`Layout::PerDemon`], the reference) each demon keeps its own weight
+/// vectors and a sparse trace (a dense array plus the list of its non-zero
+/// indices, in the order they were first accumulated since the last cut; a
+/// cut clears only the listed entries). With a single demon both layouts
+/// are the same array and the per-demon code runs. Both perform the same operations on
+/// every weight in the same order, so they agree **bit for bit**. Neither
+/// allocates per step (scratch space is allocated in
 /// [`OffPolicyLearner::init`]).
 ///
 /// # Configuration
 ///
 /// `type = "gq_lambda"`, fields `alpha`, `beta`, `gamma`, `lambda`, and
-/// optionally `step_sizes` (`"per_active_feature"` | `"per_weight"`) and
-/// `ties` (`"uniform"` | `"first"`). Unknown fields are rejected; the
-/// run-time state is not serialised, so a config round-trips.
+/// optionally `step_sizes` (`"per_active_feature"` | `"per_weight"`),
+/// `ties` (`"uniform"` | `"first"`) and `layout` (`"batched"` |
+/// `"per_demon"`). Unknown fields are rejected; the run-time state is not
+/// serialised, so a config round-trips.
 ///
 /// # Example
 ///
@@ -143,18 +154,25 @@ pub struct GqLambda {
     /// The demons' tie rule for their greedy target (default: uniform).
     #[serde(default)]
     pub ties: GreedyTies,
+    /// How the demons' weights are laid out (default: batched; the results
+    /// are identical either way).
+    #[serde(default, skip_serializing_if = "Layout::is_batched")]
+    pub layout: Layout,
     #[serde(skip)]
     state: GqState,
+    #[serde(skip)]
+    fast: Option<GqBatched>,
 }
 
-/// Run-time state of [`GqLambda`] (never serialised).
+/// Run-time state of [`GqLambda`]'s per-demon reference layout (never
+/// serialised).
 #[derive(Clone, Debug, Default)]
 struct GqState {
     shape: Option<LearnerShape>,
     /// `num_demons × num_weights`, demon-major, each demon action-major.
     theta: Vec<f64>,
     w: Vec<f64>,
-    traces: Vec<SparseTrace>,
+    traces: Vec<OrderedTrace>,
     q_s: Vec<f64>,
     q_next: Vec<f64>,
     pi_s: Vec<f64>,
@@ -172,8 +190,16 @@ impl GqLambda {
             lambda,
             step_sizes: StepSizes::default(),
             ties: GreedyTies::default(),
+            layout: Layout::default(),
             state: GqState::default(),
+            fast: None,
         }
+    }
+
+    /// Sets the weight layout (the results do not depend on it).
+    pub fn with_layout(mut self, layout: Layout) -> Self {
+        self.layout = layout;
+        self
     }
 
     /// Sets the step-size convention.
@@ -191,13 +217,29 @@ impl GqLambda {
     /// The secondary weights `w` of `demon`, action-major (for tests and
     /// diagnostics).
     pub fn secondary(&self, demon: usize) -> Vec<f64> {
+        if let Some(f) = &self.fast {
+            return f.cols.column(&f.cols.w, demon);
+        }
         let nw = self.num_weights();
         self.state.w[demon * nw..(demon + 1) * nw].to_vec()
     }
 
-    /// Number of non-zero entries of `demon`'s eligibility trace.
+    /// Number of entries of `demon`'s eligibility trace (the features
+    /// accumulated since its last cut, each counted once).
     pub fn trace_len(&self, demon: usize) -> usize {
+        if let Some(f) = &self.fast {
+            return f.trace_len(demon);
+        }
         self.state.traces[demon].len()
+    }
+
+    /// `demon`'s eligibility trace, dense and action-major (for tests and
+    /// diagnostics).
+    pub fn trace(&self, demon: usize) -> Vec<f64> {
+        if let Some(f) = &self.fast {
+            return f.trace(demon);
+        }
+        self.state.traces[demon].values.clone()
     }
 
     fn num_weights(&self) -> usize {
@@ -226,12 +268,28 @@ impl OffPolicyLearner for GqLambda {
     fn init(&mut self, shape: LearnerShape) {
         let nw = shape.num_features * shape.num_actions;
         let na = shape.num_actions;
+        // With one demon the per-demon code is the batched layout already
+        // (one column), and has less overhead per step.
+        if self.layout == Layout::Batched && shape.num_demons > 1 {
+            self.state = GqState {
+                shape: Some(shape),
+                ..GqState::default()
+            };
+            self.fast = Some(GqBatched::new(
+                shape.num_features,
+                na,
+                shape.num_demons,
+                shape.num_active,
+            ));
+            return;
+        }
+        self.fast = None;
         self.state = GqState {
             shape: Some(shape),
             theta: vec![0.0; nw * shape.num_demons],
             w: vec![0.0; nw * shape.num_demons],
             traces: (0..shape.num_demons)
-                .map(|_| SparseTrace::new(nw))
+                .map(|_| OrderedTrace::new(nw))
                 .collect(),
             q_s: vec![0.0; na],
             q_next: vec![0.0; na],
@@ -241,6 +299,9 @@ impl OffPolicyLearner for GqLambda {
     }
 
     fn start_episode(&mut self) {
+        if let Some(f) = &mut self.fast {
+            f.start_episode();
+        }
         for e in &mut self.state.traces {
             e.clear();
         }
@@ -250,11 +311,15 @@ impl OffPolicyLearner for GqLambda {
         let Some(shape) = self.state.shape else {
             return;
         };
-        let nf = shape.num_features;
-        let nw = nf * shape.num_actions;
         let alpha = self.step_sizes.per_weight(self.alpha, shape.num_active);
         let beta = self.step_sizes.per_weight(self.beta, shape.num_active);
         let (gamma, lambda) = (self.gamma, self.lambda);
+        if let Some(f) = &mut self.fast {
+            f.update(t, alpha, beta, gamma, lambda, self.ties);
+            return;
+        }
+        let nf = shape.num_features;
+        let nw = nf * shape.num_actions;
         let a = t.action;
         let st = &mut self.state;
         for d in 0..shape.num_demons {
@@ -278,7 +343,10 @@ impl OffPolicyLearner for GqLambda {
             }
             let delta = t.rewards[d] + gamma * v_next - st.q_s[a];
 
-            // e ← φ + γλρ e (ρ on the old trace only).
+            // e ← φ + γλρ e (ρ on the old trace only). Entries that
+            // underflow to zero stay listed, so the list is exactly the
+            // features accumulated since the last cut, in first-accumulation
+            // order (the order `wᵀe` is summed in, by both layouts).
             e.decay(gamma * lambda * rho);
             for &i in t.active {
                 e.accumulate(a * nf + i);
@@ -319,6 +387,9 @@ impl OffPolicyLearner for GqLambda {
     }
 
     fn q_values(&self, demon: usize, active: &[usize], out: &mut [f64]) {
+        if let Some(f) = &self.fast {
+            return f.cols.q_values(demon, active, out);
+        }
         let nw = self.num_weights();
         let nf = self.state.shape.map_or(0, |s| s.num_features);
         action_values(
@@ -329,7 +400,44 @@ impl OffPolicyLearner for GqLambda {
         );
     }
 
+    fn q_all(&self, active: &[usize], num_actions: usize, out: &mut [f64]) {
+        match &self.fast {
+            Some(f) => f.cols.q_all(active, out),
+            None => {
+                for (d, row) in out.chunks_exact_mut(num_actions).enumerate() {
+                    self.q_values(d, active, row);
+                }
+            }
+        }
+    }
+
+    fn q_members(&self, members: &[usize], active: &[usize], num_actions: usize, out: &mut [f64]) {
+        match &self.fast {
+            Some(f) => f.cols.q_members(members, active, out),
+            None => {
+                for (row, &d) in out.chunks_exact_mut(num_actions).zip(members) {
+                    self.q_values(d, active, row);
+                }
+            }
+        }
+    }
+
+    fn state_bytes_per_demon(&self) -> usize {
+        let nw = self.num_weights();
+        let f = std::mem::size_of::<f64>();
+        match &self.fast {
+            // θ, w, e per weight, plus the shared `last_seen` (one u64 per
+            // weight) and history, split over the demons.
+            Some(b) => 3 * nw * f + (nw * 8 + b.history_bytes()) / b.cols.nd.max(1),
+            // θ, w, e per weight, plus the trace's listed flag and index list.
+            None => 3 * nw * f + nw * (1 + std::mem::size_of::<usize>()),
+        }
+    }
+
     fn theta(&self, demon: usize) -> Vec<f64> {
+        if let Some(f) = &self.fast {
+            return f.cols.column(&f.cols.theta, demon);
+        }
         let nw = self.num_weights();
         self.state.theta[demon * nw..(demon + 1) * nw].to_vec()
     }
@@ -346,6 +454,81 @@ pub(crate) fn action_values(theta: &[f64], nf: usize, active: &[usize], out: &mu
             sum += block[i];
         }
         *q = sum;
+    }
+}
+
+/// The reference layout's eligibility trace: a dense value array plus the
+/// list of the indices accumulated since the last cut, in the order they
+/// were first accumulated. Unlike [`SparseTrace`], an entry that underflows
+/// to zero stays listed, so the list (the order `wᵀe` is summed in) depends
+/// only on the history of cuts and active features, as in the batched
+/// layout.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct OrderedTrace {
+    pub(crate) values: Vec<f64>,
+    listed: Vec<bool>,
+    order: Vec<usize>,
+}
+
+impl OrderedTrace {
+    /// A zero trace over `n` weights (nothing allocates later).
+    pub(crate) fn new(n: usize) -> Self {
+        Self {
+            values: vec![0.0; n],
+            listed: vec![false; n],
+            order: Vec::with_capacity(n),
+        }
+    }
+
+    /// Number of listed entries.
+    pub(crate) fn len(&self) -> usize {
+        self.order.len()
+    }
+
+    /// Sets every entry to zero and empties the list.
+    pub(crate) fn clear(&mut self) {
+        for &i in &self.order {
+            self.values[i] = 0.0;
+            self.listed[i] = false;
+        }
+        self.order.clear();
+    }
+
+    /// `e ← factor · e`; a zero factor clears the trace.
+    pub(crate) fn decay(&mut self, factor: f64) {
+        if factor == 0.0 {
+            self.clear();
+        } else if factor != 1.0 {
+            for &i in &self.order {
+                self.values[i] *= factor;
+            }
+        }
+    }
+
+    /// `e[i] += 1`.
+    #[inline]
+    pub(crate) fn accumulate(&mut self, i: usize) {
+        if !self.listed[i] {
+            self.listed[i] = true;
+            self.order.push(i);
+        }
+        self.values[i] += 1.0;
+    }
+
+    /// `Σ_i w[i] e[i]` over the listed entries, in list order.
+    #[inline]
+    pub(crate) fn dot(&self, w: &[f64]) -> f64 {
+        let mut sum = 0.0;
+        for &i in &self.order {
+            sum += w[i] * self.values[i];
+        }
+        sum
+    }
+
+    /// The listed entries `(index, value)`, in list order.
+    #[inline]
+    pub(crate) fn iter(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.order.iter().map(|&i| (i, self.values[i]))
     }
 }
 
@@ -372,6 +555,7 @@ impl SparseTrace {
     }
 
     /// Number of non-zero entries.
+    #[cfg(test)]
     pub(crate) fn len(&self) -> usize {
         self.nonzero.len()
     }
@@ -416,7 +600,7 @@ impl SparseTrace {
     }
 
     /// `Σ_i w[i] e[i]` over the listed entries, in list order.
-    #[inline]
+    #[cfg(test)]
     pub(crate) fn dot(&self, w: &[f64]) -> f64 {
         let mut sum = 0.0;
         for &i in &self.nonzero {
@@ -792,8 +976,8 @@ pub(crate) mod tests {
         };
         step(&mut gq, 0, 0, 1.0); // ties: ρ = 1; Q(0,0) becomes 1
         step(&mut gq, 0, 0, 0.0); // action 0 now the unique greedy: ρ = 3
-        let e = &gq.state.traces[0];
-        assert!((e.values[0] - (1.0 + 3.0 * 0.99 * 0.4)).abs() < 1e-15);
+        let e = gq.trace(0);
+        assert!((e[0] - (1.0 + 3.0 * 0.99 * 0.4)).abs() < 1e-15);
     }
 
     /// Step-size schedule `(α = β, steps)` for the tabular runs: constant

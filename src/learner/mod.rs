@@ -18,7 +18,24 @@
 //!
 //! The prediction (policy-evaluation) forms used to check the algorithms
 //! against closed-form fixpoints live in [`prediction`].
+//!
+//! ## Two layouts of the same arithmetic
+//!
+//! [`GqLambda`] and [`Tdc`] have a `layout` field ([`Layout`]): the default
+//! `"batched"` stores every demon's weights **feature-major** (one row per
+//! state-action feature, one column per demon) and keeps the traces as a
+//! shared history of active features with a per-demon cut, so one step costs
+//! a few passes over contiguous rows of demons; `"per_demon"` is the
+//! straightforward reference, one weight vector and one sparse trace per
+//! demon. Both perform the same floating-point operations on every weight,
+//! in the same order, so they compute **bit-identical** weights (tested on
+//! thousands of tile-coded Mountain Car transitions, both tie rules, with
+//! and without traces being cut), and an experiment gives identical curves
+//! with either. See `docs/performance.md` for the design and the numbers.
 
+mod batched;
+#[cfg(test)]
+mod equivalence;
 mod gq;
 mod qlambda;
 mod tdc;
@@ -27,6 +44,7 @@ pub mod prediction;
 
 pub use gq::GqLambda;
 pub use qlambda::{QLambda, TraceKind};
+
 pub use tdc::Tdc;
 
 use crate::error::Diagnostics;
@@ -105,12 +123,49 @@ pub trait OffPolicyLearner: Send + Sync + Debug + dyn_clone::DynClone {
         }
     }
 
+    /// Writes the `Q(s, ·)` of each demon of `members` into `out` (members ×
+    /// actions, row-major: `out[m · num_actions + a]` for `members[m]`), as
+    /// an ensemble needs. The default calls [`Self::q_values`] per member; a
+    /// feature-major learner reads each active row once for all members.
+    fn q_members(&self, members: &[usize], active: &[usize], num_actions: usize, out: &mut [f64]) {
+        for (row, &d) in out.chunks_exact_mut(num_actions).zip(members) {
+            self.q_values(d, active, row);
+        }
+    }
+
+    /// Bytes of learner state (weights, traces, scratch) per demon, after
+    /// `init`; 0 if unknown. For benchmarks and capacity planning.
+    fn state_bytes_per_demon(&self) -> usize {
+        0
+    }
+
     /// The primary weight vector θ of `demon`, action-major
     /// (`θ[a * num_features + i]`). For tests and diagnostics, not the hot path.
     fn theta(&self, demon: usize) -> Vec<f64>;
 }
 
 dyn_clone::clone_trait_object!(OffPolicyLearner);
+
+/// How a learner lays out the weights of its demons (same arithmetic, same
+/// results bit for bit; only the speed differs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Layout {
+    /// Feature-major weights and a shared trace history: the fast path (the
+    /// default).
+    #[default]
+    Batched,
+    /// One weight vector and one sparse trace per demon: the reference.
+    PerDemon,
+}
+
+impl Layout {
+    /// Whether this is the default layout (it is then not serialised, so
+    /// configs written before the field existed round-trip unchanged).
+    pub fn is_batched(&self) -> bool {
+        *self == Layout::Batched
+    }
+}
 
 /// How the configured step sizes α and β relate to the per-weight step.
 ///

@@ -1,8 +1,9 @@
 //! The control form of TDC (Greedy-GQ without traces).
 
+use super::batched::TdcBatched;
 use super::gq::action_values;
 use super::{
-    greedy_policy, validate_common, GreedyTies, LearnerShape, OffPolicyLearner, StepSizes,
+    greedy_policy, validate_common, GreedyTies, Layout, LearnerShape, OffPolicyLearner, StepSizes,
     Transition,
 };
 use crate::error::Diagnostics;
@@ -38,10 +39,17 @@ use serde::{Deserialize, Serialize};
 /// α and β are per active feature by default (see [`StepSizes`]); `Q` sums
 /// the active weights in the given (tiling) order.
 ///
+/// With `layout = "batched"` (the default) the weights of all demons are
+/// stored feature-major (a row per state-action feature, a column per
+/// demon) and every step is a few passes over contiguous rows; with
+/// `layout = "per_demon"` (the reference) each demon has its own vectors
+/// (with a single demon the two are the same array, and the per-demon code
+/// runs). The two agree bit for bit.
+///
 /// # Configuration
 ///
-/// `type = "tdc"`, fields `alpha`, `beta`, `gamma`, optionally `step_sizes`
-/// and `ties`.
+/// `type = "tdc"`, fields `alpha`, `beta`, `gamma`, optionally `step_sizes`,
+/// `ties` and `layout` (`"batched"` | `"per_demon"`).
 ///
 /// # Example
 ///
@@ -85,8 +93,14 @@ pub struct Tdc {
     /// The demons' tie rule for their greedy target (default: uniform).
     #[serde(default)]
     pub ties: GreedyTies,
+    /// How the demons' weights are laid out (default: batched; the results
+    /// are identical either way).
+    #[serde(default, skip_serializing_if = "Layout::is_batched")]
+    pub layout: Layout,
     #[serde(skip)]
     state: TdcState,
+    #[serde(skip)]
+    fast: Option<TdcBatched>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -107,8 +121,16 @@ impl Tdc {
             gamma,
             step_sizes: StepSizes::default(),
             ties: GreedyTies::default(),
+            layout: Layout::default(),
             state: TdcState::default(),
+            fast: None,
         }
+    }
+
+    /// Sets the weight layout (the results do not depend on it).
+    pub fn with_layout(mut self, layout: Layout) -> Self {
+        self.layout = layout;
+        self
     }
 
     /// Sets the step-size convention.
@@ -125,6 +147,9 @@ impl Tdc {
 
     /// The secondary weights `w` of `demon`, action-major.
     pub fn secondary(&self, demon: usize) -> Vec<f64> {
+        if let Some(f) = &self.fast {
+            return f.cols.column(&f.cols.w, demon);
+        }
         let nw = self.num_weights();
         self.state.w[demon * nw..(demon + 1) * nw].to_vec()
     }
@@ -148,6 +173,20 @@ impl OffPolicyLearner for Tdc {
 
     fn init(&mut self, shape: LearnerShape) {
         let nw = shape.num_features * shape.num_actions;
+        // With one demon the per-demon code is the batched layout already.
+        if self.layout == Layout::Batched && shape.num_demons > 1 {
+            self.state = TdcState {
+                shape: Some(shape),
+                ..TdcState::default()
+            };
+            self.fast = Some(TdcBatched::new(
+                shape.num_features,
+                shape.num_actions,
+                shape.num_demons,
+            ));
+            return;
+        }
+        self.fast = None;
         self.state = TdcState {
             shape: Some(shape),
             theta: vec![0.0; nw * shape.num_demons],
@@ -163,11 +202,15 @@ impl OffPolicyLearner for Tdc {
         let Some(shape) = self.state.shape else {
             return;
         };
-        let nf = shape.num_features;
-        let nw = nf * shape.num_actions;
         let alpha = self.step_sizes.per_weight(self.alpha, shape.num_active);
         let beta = self.step_sizes.per_weight(self.beta, shape.num_active);
         let gamma = self.gamma;
+        if let Some(f) = &mut self.fast {
+            f.update(t, alpha, beta, gamma, self.ties);
+            return;
+        }
+        let nf = shape.num_features;
+        let nw = nf * shape.num_actions;
         let a = t.action;
         let st = &mut self.state;
         for d in 0..shape.num_demons {
@@ -219,6 +262,9 @@ impl OffPolicyLearner for Tdc {
     }
 
     fn q_values(&self, demon: usize, active: &[usize], out: &mut [f64]) {
+        if let Some(f) = &self.fast {
+            return f.cols.q_values(demon, active, out);
+        }
         let nw = self.num_weights();
         let nf = self.state.shape.map_or(0, |s| s.num_features);
         action_values(
@@ -229,7 +275,37 @@ impl OffPolicyLearner for Tdc {
         );
     }
 
+    fn q_all(&self, active: &[usize], num_actions: usize, out: &mut [f64]) {
+        match &self.fast {
+            Some(f) => f.cols.q_all(active, out),
+            None => {
+                for (d, row) in out.chunks_exact_mut(num_actions).enumerate() {
+                    self.q_values(d, active, row);
+                }
+            }
+        }
+    }
+
+    fn q_members(&self, members: &[usize], active: &[usize], num_actions: usize, out: &mut [f64]) {
+        match &self.fast {
+            Some(f) => f.cols.q_members(members, active, out),
+            None => {
+                for (row, &d) in out.chunks_exact_mut(num_actions).zip(members) {
+                    self.q_values(d, active, row);
+                }
+            }
+        }
+    }
+
+    fn state_bytes_per_demon(&self) -> usize {
+        // θ and w: two f64 per state-action feature per demon.
+        2 * self.num_weights() * std::mem::size_of::<f64>()
+    }
+
     fn theta(&self, demon: usize) -> Vec<f64> {
+        if let Some(f) = &self.fast {
+            return f.cols.column(&f.cols.theta, demon);
+        }
         let nw = self.num_weights();
         self.state.theta[demon * nw..(demon + 1) * nw].to_vec()
     }

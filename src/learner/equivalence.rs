@@ -1,0 +1,228 @@
+//! The batched layout against the per-demon reference: bit-identical
+//! weights, traces and action values after thousands of real Mountain Car
+//! transitions (tolerance: zero, compared as bit patterns).
+
+use super::{GqLambda, GreedyTies, Layout, OffPolicyLearner, Tdc, Transition};
+use crate::bench::{mountain_car_tile_coder, DemonSet, MountainCarDynamics, Recorded};
+use crate::features::FeatureMap;
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// 13 demons: the bench's shaped demons, except that every fourth one
+/// gets reward 0 throughout. Its action values stay exactly tied at zero, so
+/// under the uniform tie rule its trace is never cut (ρ = 1 for every
+/// action) and lives for a whole episode, while the others are cut by
+/// every non-greedy action: the cuts differ widely between demons.
+const DEMONS: usize = 13;
+
+fn rewards(demons: &DemonSet, gamma: f64, s: &Recorded, i: usize, out: &mut [f64]) {
+    let st = s.steps[i];
+    demons.rewards(gamma, &s.phi[st.obs], &s.phi[st.next], st.terminal, out);
+    for (d, r) in out.iter_mut().enumerate() {
+        if d % 4 == 3 {
+            *r = 0.0;
+        }
+    }
+}
+
+/// Steps `a` (batched) and `b` (reference) through `stream` in lock-step and
+/// checks after every `every` steps that `check` finds them identical.
+/// Returns the longest trace seen and the number of trace cuts seen (for
+/// GQ(λ)), via `trace_len`.
+fn lockstep(
+    a: &mut dyn OffPolicyLearner,
+    b: &mut dyn OffPolicyLearner,
+    stream: &Recorded,
+    every: usize,
+    check: &mut dyn FnMut(&dyn OffPolicyLearner, &dyn OffPolicyLearner, usize),
+) {
+    let demons = DemonSet::new(DEMONS);
+    let shape = stream.shape(DEMONS);
+    a.init(shape);
+    b.init(shape);
+    a.start_episode();
+    b.start_episode();
+    let mut r = vec![0.0; DEMONS];
+    for i in 0..stream.steps.len() {
+        let st = stream.steps[i];
+        rewards(&demons, a.gamma(), stream, i, &mut r);
+        let t = Transition {
+            active: stream.features(st.obs),
+            action: st.action,
+            behaviour_prob: 1.0 / 3.0,
+            rewards: &r,
+            next_active: stream.features(st.next),
+            terminal: st.terminal,
+        };
+        a.update(&t);
+        b.update(&t);
+        if st.last {
+            a.start_episode();
+            b.start_episode();
+        }
+        if (i + 1) % every == 0 || i + 1 == stream.steps.len() {
+            check(a, b, i);
+        }
+    }
+}
+
+/// Every demon's θ identical, and `Q` identical through `q_values`,
+/// `q_all` and `q_members` on a 25×25 grid of Mountain Car states.
+fn same_q(a: &dyn OffPolicyLearner, b: &dyn OffPolicyLearner, step: usize) {
+    for d in 0..DEMONS {
+        assert_eq!(
+            bits(&a.theta(d)),
+            bits(&b.theta(d)),
+            "θ, demon {d}, step {step}"
+        );
+    }
+    let mut coder = mountain_car_tile_coder();
+    let mut x = vec![0; coder.num_active()];
+    let (mut qa, mut qb) = (vec![0.0; DEMONS * 3], vec![0.0; DEMONS * 3]);
+    let members = [5, 0, 12, 3];
+    let (mut ma, mut mb) = (vec![0.0; 12], vec![0.0; 12]);
+    for ix in 0..25 {
+        for iv in 0..25 {
+            let obs = [
+                -1.2 + 1.8 * ix as f64 / 24.0,
+                -0.07 + 0.14 * iv as f64 / 24.0,
+            ];
+            assert!(coder.active(&obs, &mut x).is_ok());
+            a.q_all(&x, 3, &mut qa);
+            b.q_all(&x, 3, &mut qb);
+            assert_eq!(bits(&qa), bits(&qb), "q_all at {obs:?}, step {step}");
+            for d in 0..DEMONS {
+                let mut q = [0.0; 3];
+                a.q_values(d, &x, &mut q);
+                assert_eq!(bits(&q), bits(&qa[d * 3..d * 3 + 3]));
+            }
+            a.q_members(&members, &x, 3, &mut ma);
+            b.q_members(&members, &x, 3, &mut mb);
+            assert_eq!(bits(&ma), bits(&mb));
+            for (m, &d) in members.iter().enumerate() {
+                assert_eq!(bits(&ma[m * 3..m * 3 + 3]), bits(&qa[d * 3..d * 3 + 3]));
+            }
+        }
+    }
+}
+
+/// Streams: the paper's task (no terminal in 6000 random steps, time-outs
+/// every 500), and a near goal (`x ≥ −0.42`) so that terminal transitions
+/// occur too.
+fn streams() -> Vec<Recorded> {
+    let far = Recorded::mountain_car(6000, 500, 0.6, 7);
+    let near = Recorded::mountain_car(6000, 500, -0.42, 8);
+    let ends = near.steps.iter().filter(|s| s.terminal).count();
+    assert!(ends > 10, "{ends} terminal transitions");
+    vec![far, near]
+}
+
+#[test]
+fn batched_tdc_is_bit_identical_to_the_reference() {
+    for stream in streams() {
+        for ties in [GreedyTies::Uniform, GreedyTies::First] {
+            let mut fast = Tdc::new(0.1, 0.01, 0.99).with_ties(ties);
+            let mut reference = Tdc::new(0.1, 0.01, 0.99)
+                .with_ties(ties)
+                .with_layout(Layout::PerDemon);
+            lockstep(&mut fast, &mut reference, &stream, 1000, &mut |a, b, i| {
+                same_q(a, b, i)
+            });
+            for d in 0..DEMONS {
+                assert_eq!(bits(&fast.secondary(d)), bits(&reference.secondary(d)));
+            }
+            assert!(fast.theta(1).iter().any(|&x| x != 0.0));
+        }
+    }
+}
+
+#[test]
+fn batched_gq_lambda_is_bit_identical_to_the_reference() {
+    for stream in streams() {
+        for ties in [GreedyTies::Uniform, GreedyTies::First] {
+            for lambda in [0.0, 0.4, 0.9] {
+                let make = |layout| {
+                    GqLambda::new(0.1, 0.01, 0.99, lambda)
+                        .with_ties(ties)
+                        .with_layout(layout)
+                };
+                let mut fast = make(Layout::Batched);
+                let mut reference = make(Layout::PerDemon);
+                let demons = DemonSet::new(DEMONS);
+                let shape = stream.shape(DEMONS);
+                fast.init(shape);
+                reference.init(shape);
+                fast.start_episode();
+                reference.start_episode();
+                let mut r = vec![0.0; DEMONS];
+                let (mut longest, mut cuts) = (0, 0);
+                let mut before = [0; DEMONS];
+                for i in 0..stream.steps.len() {
+                    let st = stream.steps[i];
+                    rewards(&demons, 0.99, &stream, i, &mut r);
+                    let t = Transition {
+                        active: stream.features(st.obs),
+                        action: st.action,
+                        behaviour_prob: 1.0 / 3.0,
+                        rewards: &r,
+                        next_active: stream.features(st.next),
+                        terminal: st.terminal,
+                    };
+                    fast.update(&t);
+                    reference.update(&t);
+                    for d in 0..DEMONS {
+                        let n = reference.trace_len(d);
+                        assert_eq!(fast.trace_len(d), n, "trace length, demon {d}, step {i}");
+                        longest = longest.max(n);
+                        cuts += usize::from(n <= 10 && before[d] > 10);
+                        before[d] = n;
+                    }
+                    if i % 97 == 0 {
+                        for d in 0..DEMONS {
+                            assert_eq!(bits(&fast.trace(d)), bits(&reference.trace(d)));
+                        }
+                    }
+                    if st.last {
+                        fast.start_episode();
+                        reference.start_episode();
+                    }
+                    if (i + 1) % 1500 == 0 {
+                        same_q(&fast, &reference, i);
+                        for d in 0..DEMONS {
+                            assert_eq!(
+                                bits(&fast.secondary(d)),
+                                bits(&reference.secondary(d)),
+                                "w, demon {d}, step {i}"
+                            );
+                        }
+                    }
+                }
+                same_q(&fast, &reference, stream.steps.len());
+                if lambda > 0.0 {
+                    // Traces were cut many times, and some lived long.
+                    assert!(cuts > 100, "cuts {cuts}");
+                    if ties == GreedyTies::Uniform {
+                        assert!(longest > 100, "longest trace {longest}");
+                    }
+                } else {
+                    assert!(longest <= 10);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn lockstep_helper_compares_tdc_and_gq_zero() {
+    // Greedy-GQ(0) and TDC take the same steps in the batched layout too.
+    let stream = Recorded::mountain_car(3000, 400, -0.42, 9);
+    let mut gq = GqLambda::new(0.1, 0.01, 0.99, 0.0);
+    let mut tdc = Tdc::new(0.1, 0.01, 0.99);
+    lockstep(&mut gq, &mut tdc, &stream, 3000, &mut |a, b, i| {
+        same_q(a, b, i)
+    });
+    assert_eq!(bits(&gq.secondary(2)), bits(&tdc.secondary(2)));
+    let _ = MountainCarDynamics::new();
+}
