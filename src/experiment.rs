@@ -92,11 +92,15 @@ fn policy_rng(seed: u64, run: usize, name: &str) -> Pcg64 {
 enum Inner {
     Finished(RunResult),
     Stopped {
-        horde: Horde,
+        horde: Box<Horde>,
         episode: usize,
         step: usize,
     },
 }
+
+/// What a replay found: the first unhealthy demon (if any) and where the
+/// replay stopped (episode, step within it).
+type Probe = (Option<(usize, f64)>, usize, usize);
 
 /// Why [`Experiment::run_inner`] halted.
 enum Halt {
@@ -259,27 +263,26 @@ impl Experiment {
     /// Bisects `(clean, bad]` (learning steps of run `run`) for the first
     /// step after which a weight scan fails, and reports it.
     fn pinpoint(&self, run: usize, mut clean: u64, mut bad: u64) -> HordeError {
-        let probe =
-            |t: u64| -> std::result::Result<(Option<(usize, f64)>, usize, usize), HordeError> {
-                match self.run_inner(run, Some(t)) {
-                    Ok(Inner::Stopped {
-                        horde,
-                        episode,
-                        step,
-                    }) => Ok((
-                        self.scan(&horde, &vec![None; self.demons.len()]),
-                        episode,
-                        step,
-                    )),
-                    Ok(Inner::Finished(_)) => Err(HordeError::Results(format!(
-                        "internal: replay of run {run} ended before step {t}"
-                    ))),
-                    Err(Halt::Error(e)) => Err(e),
-                    Err(Halt::Diverged { .. }) => Err(HordeError::Results(
-                        "internal: a replay does not check health".into(),
-                    )),
-                }
-            };
+        let probe = |t: u64| -> std::result::Result<Probe, HordeError> {
+            match self.run_inner(run, Some(t)) {
+                Ok(Inner::Stopped {
+                    horde,
+                    episode,
+                    step,
+                }) => Ok((
+                    self.scan(&horde, &vec![None; self.demons.len()]),
+                    episode,
+                    step,
+                )),
+                Ok(Inner::Finished(_)) => Err(HordeError::Results(format!(
+                    "internal: replay of run {run} ended before step {t}"
+                ))),
+                Err(Halt::Error(e)) => Err(e),
+                Err(Halt::Diverged { .. }) => Err(HordeError::Results(
+                    "internal: a replay does not check health".into(),
+                )),
+            }
+        };
         while bad - clean > 1 {
             let mid = clean + (bad - clean) / 2;
             match probe(mid) {
@@ -405,7 +408,7 @@ impl Experiment {
                 step += 1;
                 if until == Some(learning_steps) {
                     return Ok(Inner::Stopped {
-                        horde,
+                        horde: Box::new(horde),
                         episode,
                         step,
                     });

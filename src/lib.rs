@@ -34,6 +34,7 @@
 #![warn(missing_docs)]
 
 pub mod behaviour;
+pub mod bench;
 pub mod config;
 pub mod env;
 pub mod error;
@@ -45,6 +46,7 @@ pub mod potential;
 pub mod results;
 pub mod rng;
 pub mod space;
+pub mod tutorials;
 pub mod voting;
 
 pub use behaviour::BehaviourPolicy;

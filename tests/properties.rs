@@ -5,8 +5,8 @@ use horde::features::{FeatureMap, HashingTileCoder, OffsetScheme, OutOfBounds, T
 use horde::potential::{shaping, TerminalPotential};
 use horde::space::{Dimension, ObservationSpace};
 use horde::voting::{Majority, Rank, VotingRule};
-use proptest::prelude::*;
 use horde_tests as _;
+use proptest::prelude::*;
 
 fn mountain_car_space() -> ObservationSpace {
     ObservationSpace::new(vec![

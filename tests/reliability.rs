@@ -183,7 +183,9 @@ fn a_run_cut_mid_line_is_dropped_on_resume_and_rerun_identically() {
     // interrupted: runs 0 and 2 written, run 2 cut in the middle of a line
     let cut = dir.join("cut");
     let (mut d, _) = ResultsDir::open(&cut, "cfg", &exp, true).expect("open");
-    for r in finished(&exp, &[0, 2]) {
+    let mut first = finished(&exp, &[0, 2]);
+    first.sort_by_key(|r| r.run); // run 2 last, so that the cut falls in it
+    for r in first {
         d.append(&exp, &r).expect("append");
     }
     drop(d);

@@ -2,6 +2,7 @@
 
 // Link every plugin so their typetag registrations are present.
 use horde_cartpole as _;
+use horde_gridworld as _;
 use horde_mountain_car as _;
 use horde_potentials as _;
 
