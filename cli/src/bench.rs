@@ -66,9 +66,9 @@ pub fn run(json: bool, quick: bool) -> Result<()> {
     eprintln!("horde bench: Mountain Car suite ...");
     records.extend(suite(quick)?);
     if json {
-        println!("{}", serde_json::to_string_pretty(&records)?);
+        outln!("{}", serde_json::to_string_pretty(&records)?);
     } else {
-        print!("{}", format_table(&records));
+        outln!("{}", format_table(&records));
     }
     Ok(())
 }

@@ -13,6 +13,17 @@
 //! This binary links every plugin crate of the workspace, so every
 //! registered `type` is available to configs.
 
+/// `println!` that ignores a closed stdout (e.g. `horde check … | head`)
+/// instead of panicking on the broken pipe.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+mod bench;
+
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use horde::config::{load_environment, ExperimentConfig};
@@ -27,8 +38,11 @@ use std::time::Instant;
 // Name every plugin crate: typetag registrations of an unnamed crate are not
 // linked, and its types would vanish from configs ("unknown variant").
 use horde_cartpole as _;
+use horde_gridworld as _;
 use horde_mountain_car as _;
 use horde_potentials as _;
+
+mod report_cmd;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -97,10 +111,46 @@ enum Command {
         #[arg(long)]
         max_steps: Option<usize>,
     },
+    /// Benchmarks: learner throughput, environment rates, the Mountain Car suite.
+    Bench {
+        /// Print JSON records instead of the table.
+        #[arg(long)]
+        json: bool,
+        /// About 0.1 s per measurement (a smoke test of the harness).
+        #[arg(long)]
+        quick: bool,
+    },
     /// Validate a config and list its demons and ensembles.
     Check {
         /// The experiment config.
         config: PathBuf,
+    },
+    /// Write the paper's report (tables, p-values, figures, claims) from
+    /// results folders.
+    Report {
+        /// Results folders (Mountain Car, Cart-Pole, tuning sweep, ...).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// The markdown file (default `report.md`); figures go to
+        /// `figures/` beside it.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Run the paper's whole suite (resumable), then write its report.
+    Reproduce {
+        /// Results folder of the suite (default `results/paper`, or
+        /// `results/paper-quick` with --quick).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Reduced scale (a few runs and episodes), for testing.
+        #[arg(long)]
+        quick: bool,
+        /// Folder of the suite's configs.
+        #[arg(long, default_value = "experiments/paper")]
+        configs: PathBuf,
+        /// Worker threads (default: the number of cores).
+        #[arg(long)]
+        threads: Option<usize>,
     },
 }
 
@@ -124,6 +174,14 @@ fn main() -> ExitCode {
             max_steps,
         } => cmd_rollout(&env, &actions, seed, max_steps),
         Command::Check { config } => cmd_check(&config),
+        Command::Bench { json, quick } => bench::run(json, quick),
+        Command::Report { dirs, out } => report_cmd::report(&dirs, out),
+        Command::Reproduce {
+            out,
+            quick,
+            configs,
+            threads,
+        } => report_cmd::reproduce(out, quick, &configs, threads),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -149,8 +207,8 @@ fn load(path: &Path) -> Result<(Experiment, String)> {
 fn cmd_check(path: &Path) -> Result<()> {
     let (exp, _) = load(path)?;
     let cfg = exp.config();
-    println!("{}: ok", path.display());
-    println!(
+    outln!("{}: ok", path.display());
+    outln!(
         "  {} demons, {} ensembles, {} state features x {} actions, {} runs x {} episodes",
         exp.demons().len(),
         exp.ensembles().len(),
@@ -161,8 +219,8 @@ fn cmd_check(path: &Path) -> Result<()> {
     );
     for d in exp.demons() {
         match d.potential {
-            Some(_) => println!("  demon    {:<16} shaped, scale {}", d.name, d.scale),
-            None => println!("  demon    {:<16} unshaped", d.name),
+            Some(_) => outln!("  demon    {:<16} shaped, scale {}", d.name, d.scale),
+            None => outln!("  demon    {:<16} unshaped", d.name),
         }
     }
     for e in exp.ensembles() {
@@ -171,7 +229,7 @@ fn cmd_check(path: &Path) -> Result<()> {
             .iter()
             .map(|&m| exp.demons()[m].name.as_str())
             .collect();
-        println!(
+        outln!(
             "  ensemble {:<16} {:?} over [{}]",
             e.name,
             e.rule,
@@ -276,7 +334,7 @@ fn cmd_run(
     });
     let summary = dir.finish(&exp, &mut results, &meta)?;
     if !quiet {
-        println!(
+        outln!(
             "{} runs in {:.1} s on {} threads ({:.2e} demon-updates/s); results in {}",
             run_ids.len(),
             wall,
@@ -284,12 +342,15 @@ fn cmd_run(
             demon_updates / wall.max(1e-9),
             out.display()
         );
-        println!(
+        outln!(
             "{:<18} {:>9} {:>22} {:>22}",
-            "policy", "kind", "mean return ± sd", "final return ± sd"
+            "policy",
+            "kind",
+            "mean return ± sd",
+            "final return ± sd"
         );
         for p in &summary.policies {
-            println!(
+            outln!(
                 "{:<18} {:>9} {:>13.1} ± {:<7.1} {:>13.1} ± {:<7.1}{}",
                 p.policy,
                 format!("{:?}", p.kind).to_lowercase(),
@@ -335,7 +396,7 @@ fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<()> {
         .with_context(|| format!("merging into {}", out.display()))?;
     let expected = exp.config().protocol.runs;
     let missing: Vec<usize> = (0..expected).filter(|r| !ids.contains(r)).collect();
-    println!(
+    outln!(
         "merged {} runs from {} folders into {}",
         ids.len(),
         dirs.len(),
@@ -412,6 +473,9 @@ fn cmd_rollout(path: &Path, actions: &[usize], seed: u64, max_steps: Option<usiz
             break;
         }
     }
-    print!("{out}");
+    {
+        use std::io::Write as _;
+        let _ = std::io::stdout().write_all(out.as_bytes());
+    }
     Ok(())
 }
