@@ -21,6 +21,34 @@
 //! The core crate never depends on a plugin; a binary links the plugins it
 //! wants (the `horde` CLI links all of them).
 //!
+//! ## Example
+//!
+//! A shipped experiment, shrunk to two short runs, run from code:
+//!
+//! ```
+//! use horde::config::ExperimentConfig;
+//! use horde::results::Summary;
+//! // link the plugins whose `type`s the config names
+//! use horde_mountain_car as _;
+//! use horde_potentials as _;
+//!
+//! let mut cfg = ExperimentConfig::load("experiments/mountain_car_quick.toml".as_ref())?;
+//! cfg.protocol.runs = 2;
+//! cfg.protocol.episodes = 5;
+//! let exp = cfg.build("mountain_car_quick.toml")?;
+//! let mut results = Vec::new();
+//! exp.run_many(&[0, 1], 2, &mut |r| {
+//!     results.push(r);
+//!     Ok(())
+//! })?;
+//! let summary = Summary::new(&exp, &results);
+//! assert_eq!(summary.runs, 2);
+//! assert!(summary.policy("E2").is_some());
+//! # Ok::<(), horde::HordeError>(())
+//! ```
+//!
+//! The [`tutorials`] walk through the rest.
+//!
 //! ## The data path of one learning step
 //!
 //! ```text

@@ -13,6 +13,9 @@
 //! - [`build_report`]: the markdown report with every claim of the paper as
 //!   a row (statement, our numbers, p-value, reproduced or not).
 //!
+//! Building the committed report (a few seconds, and it rewrites
+//! `results/paper/report.md`, so it is not run as a doctest):
+//!
 //! ```no_run
 //! let dirs = ["results/paper/mountain_car", "results/paper/cartpole"];
 //! let sets: Vec<_> = dirs
@@ -22,6 +25,18 @@
 //! let report = horde_report::build_report(&sets, std::path::Path::new("results/paper"))?;
 //! std::fs::write("results/paper/report.md", &report.markdown)?;
 //! # Ok::<(), anyhow::Error>(())
+//! ```
+//!
+//! The statistics it rests on, on two small samples:
+//!
+//! ```
+//! use horde_report::stats::{mean_sd, welch};
+//! let a = [-180.0, -175.0, -190.0, -170.0, -185.0];
+//! let b = [-340.0, -310.0, -355.0, -300.0, -330.0];
+//! let (mean, _sd) = mean_sd(&a);
+//! assert_eq!(mean, -180.0);
+//! let t = welch(&a, &b);
+//! assert!(t.p < 1e-4, "a clearly beats b: p = {}", t.p);
 //! ```
 
 pub mod claims;
