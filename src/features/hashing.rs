@@ -282,30 +282,15 @@ impl HashingTileCoder {
 impl FeatureMap for HashingTileCoder {
     fn bind(&mut self, space: &ObservationSpace, diag: &mut Diagnostics) {
         self.state = None;
-        let mut ok = true;
-        if self.tilings < 1 {
-            diag.at_least("tilings", self.tilings, 1);
-            ok = false;
-        }
+        let mut ok = super::tile::check_tiling_shape(
+            self.tilings,
+            &self.tiles,
+            self.dims.as_deref(),
+            space,
+            diag,
+        );
         if self.size < 1 {
             diag.at_least("size", self.size, 1);
-            ok = false;
-        }
-        for (i, &n) in self.tiles.iter().enumerate() {
-            if n < 1 {
-                diag.at_least(&format!("tiles[{i}]"), n, 1);
-                ok = false;
-            }
-        }
-        let used = self.dims.as_ref().map_or(space.len(), Vec::len);
-        if self.tiles.len() != used {
-            diag.push(
-                "tiles",
-                format!(
-                    "has {} entries but {used} dimensions are used: give one tile count per used dimension",
-                    self.tiles.len()
-                ),
-            );
             ok = false;
         }
         let resolved = resolve_dims(space, self.dims.as_deref(), self.bounds.as_deref(), diag);

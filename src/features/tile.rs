@@ -398,36 +398,51 @@ pub(crate) fn resolve_dims(
     Some(ResolvedDims { idx, low, high })
 }
 
+/// Checks what every tile coder shares: `tilings >= 1`, every tile count
+/// `>= 1`, and one tile count per used dimension. Reports into `diag`;
+/// returns whether all hold.
+pub(super) fn check_tiling_shape(
+    tilings: usize,
+    tiles: &[usize],
+    dims: Option<&[String]>,
+    space: &ObservationSpace,
+    diag: &mut Diagnostics,
+) -> bool {
+    let mut ok = true;
+    if tilings < 1 {
+        diag.at_least("tilings", tilings, 1);
+        ok = false;
+    }
+    for (i, &n) in tiles.iter().enumerate() {
+        if n < 1 {
+            diag.at_least(&format!("tiles[{i}]"), n, 1);
+            ok = false;
+        }
+    }
+    let used = dims.map_or(space.len(), <[String]>::len);
+    if tiles.len() != used {
+        diag.push(
+            "tiles",
+            format!(
+                "has {} entries but {used} dimensions are used ({}): give one tile count per used dimension",
+                tiles.len(),
+                match dims {
+                    Some(d) => d.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", "),
+                    None => space.names(),
+                }
+            ),
+        );
+        ok = false;
+    }
+    ok
+}
+
 #[typetag::serde(name = "tile_coder")]
 impl FeatureMap for TileCoder {
     fn bind(&mut self, space: &ObservationSpace, diag: &mut Diagnostics) {
         self.layout = Layout::default();
-        let mut ok = true;
-        if self.tilings < 1 {
-            diag.at_least("tilings", self.tilings, 1);
-            ok = false;
-        }
-        for (i, &n) in self.tiles.iter().enumerate() {
-            if n < 1 {
-                diag.at_least(&format!("tiles[{i}]"), n, 1);
-                ok = false;
-            }
-        }
-        let used = self.dims.as_ref().map_or(space.len(), Vec::len);
-        if self.tiles.len() != used {
-            diag.push(
-                "tiles",
-                format!(
-                    "has {} entries but {used} dimensions are used ({}): give one tile count per used dimension",
-                    self.tiles.len(),
-                    match &self.dims {
-                        Some(d) => d.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", "),
-                        None => space.names(),
-                    }
-                ),
-            );
-            ok = false;
-        }
+        let mut ok =
+            check_tiling_shape(self.tilings, &self.tiles, self.dims.as_deref(), space, diag);
         let count = self.count();
         if count.is_none() {
             diag.push(

@@ -221,7 +221,7 @@ impl GqLambda {
             return f.cols.column(&f.cols.w, demon);
         }
         let nw = self.num_weights();
-        self.state.w[demon * nw..(demon + 1) * nw].to_vec()
+        super::demon_block(&self.state.w, nw, demon).to_vec()
     }
 
     /// Number of entries of `demon`'s eligibility trace (the features
@@ -393,7 +393,7 @@ impl OffPolicyLearner for GqLambda {
         let nw = self.num_weights();
         let nf = self.state.shape.map_or(0, |s| s.num_features);
         action_values(
-            &self.state.theta[demon * nw..(demon + 1) * nw],
+            super::demon_block(&self.state.theta, nw, demon),
             nf,
             active,
             out,
@@ -403,22 +403,14 @@ impl OffPolicyLearner for GqLambda {
     fn q_all(&self, active: &[usize], num_actions: usize, out: &mut [f64]) {
         match &self.fast {
             Some(f) => f.cols.q_all(active, out),
-            None => {
-                for (d, row) in out.chunks_exact_mut(num_actions).enumerate() {
-                    self.q_values(d, active, row);
-                }
-            }
+            None => super::q_all_by_demon(self, active, num_actions, out),
         }
     }
 
     fn q_members(&self, members: &[usize], active: &[usize], num_actions: usize, out: &mut [f64]) {
         match &self.fast {
             Some(f) => f.cols.q_members(members, active, out),
-            None => {
-                for (row, &d) in out.chunks_exact_mut(num_actions).zip(members) {
-                    self.q_values(d, active, row);
-                }
-            }
+            None => super::q_members_by_demon(self, members, active, num_actions, out),
         }
     }
 
@@ -439,7 +431,7 @@ impl OffPolicyLearner for GqLambda {
             return f.cols.column(&f.cols.theta, demon);
         }
         let nw = self.num_weights();
-        self.state.theta[demon * nw..(demon + 1) * nw].to_vec()
+        super::demon_block(&self.state.theta, nw, demon).to_vec()
     }
 }
 

@@ -118,9 +118,7 @@ pub trait OffPolicyLearner: Send + Sync + Debug + dyn_clone::DynClone {
     /// Writes every demon's `Q(s, ·)` into `out` (demons × actions,
     /// row-major). The default calls [`Self::q_values`] per demon.
     fn q_all(&self, active: &[usize], num_actions: usize, out: &mut [f64]) {
-        for (d, row) in out.chunks_exact_mut(num_actions).enumerate() {
-            self.q_values(d, active, row);
-        }
+        q_all_by_demon(self, active, num_actions, out);
     }
 
     /// Writes the `Q(s, ·)` of each demon of `members` into `out` (members ×
@@ -128,9 +126,7 @@ pub trait OffPolicyLearner: Send + Sync + Debug + dyn_clone::DynClone {
     /// an ensemble needs. The default calls [`Self::q_values`] per member; a
     /// feature-major learner reads each active row once for all members.
     fn q_members(&self, members: &[usize], active: &[usize], num_actions: usize, out: &mut [f64]) {
-        for (row, &d) in out.chunks_exact_mut(num_actions).zip(members) {
-            self.q_values(d, active, row);
-        }
+        q_members_by_demon(self, members, active, num_actions, out);
     }
 
     /// Bytes of learner state (weights, traces, scratch) per demon, after
@@ -145,6 +141,39 @@ pub trait OffPolicyLearner: Send + Sync + Debug + dyn_clone::DynClone {
 }
 
 dyn_clone::clone_trait_object!(OffPolicyLearner);
+
+/// [`OffPolicyLearner::q_all`] by one [`OffPolicyLearner::q_values`] call
+/// per demon (the default, and the per-demon layouts' path).
+pub(crate) fn q_all_by_demon<L: OffPolicyLearner + ?Sized>(
+    l: &L,
+    active: &[usize],
+    num_actions: usize,
+    out: &mut [f64],
+) {
+    for (d, row) in out.chunks_exact_mut(num_actions).enumerate() {
+        l.q_values(d, active, row);
+    }
+}
+
+/// [`OffPolicyLearner::q_members`] by one [`OffPolicyLearner::q_values`]
+/// call per member (the default, and the per-demon layouts' path).
+pub(crate) fn q_members_by_demon<L: OffPolicyLearner + ?Sized>(
+    l: &L,
+    members: &[usize],
+    active: &[usize],
+    num_actions: usize,
+    out: &mut [f64],
+) {
+    for (row, &d) in out.chunks_exact_mut(num_actions).zip(members) {
+        l.q_values(d, active, row);
+    }
+}
+
+/// Demon `demon`'s block of a demon-major weight array (`nw` weights each).
+#[inline]
+pub(crate) fn demon_block(weights: &[f64], nw: usize, demon: usize) -> &[f64] {
+    &weights[demon * nw..(demon + 1) * nw]
+}
 
 /// How a learner lays out the weights of its demons (same arithmetic, same
 /// results bit for bit; only the speed differs).

@@ -216,7 +216,7 @@ impl OffPolicyLearner for QLambda {
         let nw = self.num_weights();
         let nf = self.state.shape.map_or(0, |s| s.num_features);
         action_values(
-            &self.state.theta[demon * nw..(demon + 1) * nw],
+            super::demon_block(&self.state.theta, nw, demon),
             nf,
             active,
             out,
@@ -225,7 +225,7 @@ impl OffPolicyLearner for QLambda {
 
     fn theta(&self, demon: usize) -> Vec<f64> {
         let nw = self.num_weights();
-        self.state.theta[demon * nw..(demon + 1) * nw].to_vec()
+        super::demon_block(&self.state.theta, nw, demon).to_vec()
     }
 }
 
