@@ -136,6 +136,23 @@ fn wrong_value_type() {
 }
 
 #[test]
+fn unknown_enum_value_lists_the_allowed_ones() {
+    let msg = error_of(&GOOD.replace("lambda = 0.4", "lambda = 0.4\ntrace_form = \"rho_whole\""));
+    assert_mentions(
+        &msg,
+        &[
+            "bad.toml",
+            "learner.trace_form",
+            "rho_whole",
+            "rho_on_old_trace",
+            "rho_on_whole_trace",
+        ],
+    );
+    let msg = error_of(&GOOD.replace("lambda = 0.4", "lambda = 0.4\nties = \"last\""));
+    assert_mentions(&msg, &["learner.ties", "last", "uniform", "first"]);
+}
+
+#[test]
 fn errors_are_typed() {
     let e = ExperimentConfig::from_toml_str(&GOOD.replace("gamma = 0.99", "gamma = 2.0"), "x.toml")
         .and_then(|c| c.build("x.toml"));

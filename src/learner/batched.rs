@@ -34,7 +34,10 @@
 //!
 //! - decay: `e[j, d] ← 0` if `γλρ_d = 0`, else `e[j, d] · γλρ_d`, over the
 //!   union (entries outside a demon's trace are exact zeros and stay zero);
-//! - accumulate: `e[j, d] += 1`;
+//! - accumulate: `e[j, d] += 1` (or `+= ρ_d` with
+//!   [`TraceForm::RhoOnWholeTrace`]; a zero ρ_d cuts the trace as the decay
+//!   does, and the current step's entries stay listed with value zero, as in
+//!   the reference);
 //! - `wᵀe` of demon `d` sums `w[j, d] · e[j, d]` over the entries with
 //!   `p < c_d ≤ t`, in history order: the order in which the reference's
 //!   sparse trace lists its indices (first accumulation since the cut, in
@@ -48,7 +51,7 @@
 //! longest length (it is preallocated to a generous size and only grows if a
 //! trace outlives it).
 
-use super::{GreedyTies, Transition};
+use super::{GreedyTies, TraceForm, Transition};
 
 /// One feature-major row: `v[j · nd .. (j + 1) · nd]`.
 #[inline(always)]
@@ -443,6 +446,8 @@ pub(crate) struct GqBatched {
     fresh: bool,
     /// Per demon: the trace factor γλρ.
     factor: Vec<f64>,
+    /// Per demon: what an active feature adds to the trace (1 or ρ).
+    inc: Vec<f64>,
     /// Per demon: `wᵀe`.
     w_e: Vec<f64>,
     s: Scratch,
@@ -463,6 +468,7 @@ impl GqBatched {
             step: 0,
             fresh: true,
             factor: vec![0.0; nd],
+            inc: vec![1.0; nd],
             w_e: vec![0.0; nd],
             s: Scratch::new(na, nd),
         }
@@ -510,6 +516,7 @@ impl GqBatched {
         gamma: f64,
         lambda: f64,
         ties: GreedyTies,
+        form: TraceForm,
     ) {
         let (nf, nd) = (self.cols.nf, self.cols.nd);
         let a = t.action;
@@ -530,7 +537,9 @@ impl GqBatched {
         let pi_a = &s.pi_s[a * nd..(a + 1) * nd];
         for d in 0..nd {
             s.delta[d] = t.rewards[d] + gamma * s.v_next[d] - q_sa[d];
-            self.factor[d] = gamma * lambda * (pi_a[d] / bp);
+            let rho = pi_a[d] / bp;
+            self.factor[d] = gamma * lambda * rho;
+            self.inc[d] = form.increment(rho);
         }
 
         // New cuts, then the history window [min cut, now].
@@ -609,8 +618,13 @@ impl GqBatched {
                 if last == now {
                     for c in &self.hist[cur..] {
                         if c.j == en.j {
-                            for x in er.iter_mut() {
-                                *x += 1.0;
+                            match form {
+                                TraceForm::RhoOnOldTrace => {
+                                    for x in er.iter_mut() {
+                                        *x += 1.0;
+                                    }
+                                }
+                                TraceForm::RhoOnWholeTrace => add_into(er, &self.inc),
                             }
                         }
                     }

@@ -2,7 +2,7 @@
 //! weights, traces and action values after thousands of real Mountain Car
 //! transitions (tolerance: zero, compared as bit patterns).
 
-use super::{GqLambda, GreedyTies, Layout, OffPolicyLearner, Tdc, Transition};
+use super::{GqLambda, GreedyTies, Layout, OffPolicyLearner, Tdc, TraceForm, Transition};
 use crate::bench::{mountain_car_tile_coder, DemonSet, MountainCarDynamics, Recorded};
 use crate::features::FeatureMap;
 
@@ -142,10 +142,17 @@ fn batched_tdc_is_bit_identical_to_the_reference() {
 fn batched_gq_lambda_is_bit_identical_to_the_reference() {
     for stream in streams() {
         for ties in [GreedyTies::Uniform, GreedyTies::First] {
-            for lambda in [0.0, 0.4, 0.9] {
+            for (lambda, form) in [
+                (0.0, TraceForm::RhoOnOldTrace),
+                (0.4, TraceForm::RhoOnOldTrace),
+                (0.9, TraceForm::RhoOnOldTrace),
+                (0.0, TraceForm::RhoOnWholeTrace),
+                (0.9, TraceForm::RhoOnWholeTrace),
+            ] {
                 let make = |layout| {
                     GqLambda::new(0.1, 0.01, 0.99, lambda)
                         .with_ties(ties)
+                        .with_trace_form(form)
                         .with_layout(layout)
                 };
                 let mut fast = make(Layout::Batched);

@@ -5,7 +5,7 @@
 use super::batched::GqBatched;
 use super::{
     greedy_policy, validate_common, GreedyTies, Layout, LearnerShape, OffPolicyLearner, StepSizes,
-    Transition,
+    TraceForm, Transition,
 };
 use crate::error::Diagnostics;
 use serde::{Deserialize, Serialize};
@@ -44,9 +44,12 @@ use serde::{Deserialize, Serialize};
 ///
 /// ## Where ρ enters the trace
 ///
-/// ρ multiplies **only the old trace** (`e ← φ + γλρe`, the action-value form
-/// of GQ(λ)); the state-value GTD(λ) form `e ← ρ(φ + γλe)` is a different
-/// algorithm. With a greedy target, `π_d(a|s)` is 0 unless `a` is greedy, so:
+/// By default ρ multiplies **only the old trace** (`e ← φ + γλρe`, the
+/// action-value form of GQ(λ) in Maei & Sutton 2010). `trace_form =
+/// "rho_on_whole_trace"` ([`TraceForm::RhoOnWholeTrace`]) selects the
+/// state-value GTD(λ) form `e ← ρ(φ + γλe)` instead, so that the choice can
+/// be measured; everything below is said of the default. With a greedy
+/// target, `π_d(a|s)` is 0 unless `a` is greedy, so:
 ///
 /// - a **non-greedy** behaviour action **cuts the trace** (`ρ = 0`);
 /// - a greedy one multiplies it by `γλρ`; with a uniform behaviour over 3
@@ -99,8 +102,8 @@ use serde::{Deserialize, Serialize};
 ///
 /// `type = "gq_lambda"`, fields `alpha`, `beta`, `gamma`, `lambda`, and
 /// optionally `step_sizes` (`"per_active_feature"` | `"per_weight"`),
-/// `ties` (`"uniform"` | `"first"`) and `layout` (`"batched"` |
-/// `"per_demon"`). Unknown fields are rejected; the run-time state is not
+/// `ties` (`"uniform"` | `"first"`), `trace_form` (`"rho_on_old_trace"` |
+/// `"rho_on_whole_trace"`) and `layout` (`"batched"` | `"per_demon"`). Unknown fields are rejected; the run-time state is not
 /// serialised, so a config round-trips.
 ///
 /// # Example
@@ -154,6 +157,10 @@ pub struct GqLambda {
     /// The demons' tie rule for their greedy target (default: uniform).
     #[serde(default)]
     pub ties: GreedyTies,
+    /// Where ρ enters the eligibility trace (default: on the old trace
+    /// only, `e ← φ + γλρe`).
+    #[serde(default, skip_serializing_if = "TraceForm::is_default")]
+    pub trace_form: TraceForm,
     /// How the demons' weights are laid out (default: batched; the results
     /// are identical either way).
     #[serde(default, skip_serializing_if = "Layout::is_batched")]
@@ -190,6 +197,7 @@ impl GqLambda {
             lambda,
             step_sizes: StepSizes::default(),
             ties: GreedyTies::default(),
+            trace_form: TraceForm::default(),
             layout: Layout::default(),
             state: GqState::default(),
             fast: None,
@@ -211,6 +219,12 @@ impl GqLambda {
     /// Sets the tie rule of the demons' greedy target.
     pub fn with_ties(mut self, ties: GreedyTies) -> Self {
         self.ties = ties;
+        self
+    }
+
+    /// Sets where ρ enters the eligibility trace.
+    pub fn with_trace_form(mut self, trace_form: TraceForm) -> Self {
+        self.trace_form = trace_form;
         self
     }
 
@@ -315,7 +329,7 @@ impl OffPolicyLearner for GqLambda {
         let beta = self.step_sizes.per_weight(self.beta, shape.num_active);
         let (gamma, lambda) = (self.gamma, self.lambda);
         if let Some(f) = &mut self.fast {
-            f.update(t, alpha, beta, gamma, lambda, self.ties);
+            f.update(t, alpha, beta, gamma, lambda, self.ties, self.trace_form);
             return;
         }
         let nf = shape.num_features;
@@ -343,13 +357,16 @@ impl OffPolicyLearner for GqLambda {
             }
             let delta = t.rewards[d] + gamma * v_next - st.q_s[a];
 
-            // e ← φ + γλρ e (ρ on the old trace only). Entries that
-            // underflow to zero stay listed, so the list is exactly the
-            // features accumulated since the last cut, in first-accumulation
-            // order (the order `wᵀe` is summed in, by both layouts).
+            // e ← φ + γλρ e (default) or e ← ρ(φ + γλe): a decay by γλρ,
+            // then each active entry grows by 1 or ρ. Entries that
+            // underflow to zero (or grow by a zero ρ) stay listed, so the
+            // list is exactly the features accumulated since the last cut,
+            // in first-accumulation order (the order `wᵀe` is summed in, by
+            // both layouts).
             e.decay(gamma * lambda * rho);
+            let inc = self.trace_form.increment(rho);
             for &i in t.active {
-                e.accumulate(a * nf + i);
+                e.accumulate_by(a * nf + i, inc);
             }
             let w_e = e.dot(w);
             let mut w_phi = 0.0;
@@ -497,14 +514,14 @@ impl OrderedTrace {
         }
     }
 
-    /// `e[i] += 1`.
+    /// `e[i] += x` (listing `i` even when `x` is zero).
     #[inline]
-    pub(crate) fn accumulate(&mut self, i: usize) {
+    pub(crate) fn accumulate_by(&mut self, i: usize, x: f64) {
         if !self.listed[i] {
             self.listed[i] = true;
             self.order.push(i);
         }
-        self.values[i] += 1.0;
+        self.values[i] += x;
     }
 
     /// `Σ_i w[i] e[i]` over the listed entries, in list order.
@@ -970,6 +987,67 @@ pub(crate) mod tests {
         step(&mut gq, 0, 0, 0.0); // action 0 now the unique greedy: ρ = 3
         let e = gq.trace(0);
         assert!((e[0] - (1.0 + 3.0 * 0.99 * 0.4)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn whole_trace_form_weighs_the_new_features_by_rho_too() {
+        // The same two steps under e ← ρ(φ + γλe): ρ = 1, then ρ = 3.
+        for layout in [Layout::PerDemon, Layout::Batched] {
+            let mut gq = GqLambda::new(1.0, 0.1, 0.99, 0.4)
+                .with_step_sizes(StepSizes::PerWeight)
+                .with_trace_form(TraceForm::RhoOnWholeTrace)
+                .with_layout(layout);
+            // Two demons so that `Batched` runs its own code; demon 1 sees
+            // reward 0 and stays tied (ρ = 1 throughout).
+            gq.init(LearnerShape {
+                num_features: 2,
+                num_active: 1,
+                num_actions: 3,
+                num_demons: 2,
+            });
+            gq.start_episode();
+            let step = |gq: &mut GqLambda, s: usize, a: usize, r: f64| {
+                gq.update(&Transition {
+                    active: &[s],
+                    action: a,
+                    behaviour_prob: 1.0 / 3.0,
+                    rewards: &[r, 0.0],
+                    next_active: &[1],
+                    terminal: false,
+                })
+            };
+            step(&mut gq, 0, 0, 1.0);
+            assert_eq!(gq.trace(0)[0], 1.0, "{layout:?}");
+            // δ = 0 on this step, so Q(0, 0) = 1 stays the unique maximum.
+            step(&mut gq, 0, 0, 1.0);
+            let e = gq.trace(0);
+            assert!(
+                (e[0] - 3.0 * (1.0 + 0.99 * 0.4)).abs() < 1e-15,
+                "{layout:?}"
+            );
+            assert!((gq.trace(1)[0] - (1.0 + 0.99 * 0.4)).abs() < 1e-15);
+            // A non-greedy action zeroes the whole trace, the new entry too
+            // (it stays listed, with value zero).
+            step(&mut gq, 0, 1, 0.0);
+            assert!(gq.trace(0).iter().all(|&x| x == 0.0), "{layout:?}");
+            assert_eq!(gq.trace_len(0), 1);
+            // The old form keeps the new entry at 1.
+            let mut old = GqLambda::new(1.0, 0.1, 0.99, 0.4)
+                .with_step_sizes(StepSizes::PerWeight)
+                .with_layout(layout);
+            old.init(LearnerShape {
+                num_features: 2,
+                num_active: 1,
+                num_actions: 3,
+                num_demons: 2,
+            });
+            old.start_episode();
+            step(&mut old, 0, 0, 1.0);
+            step(&mut old, 0, 0, 1.0);
+            step(&mut old, 0, 1, 0.0);
+            assert_eq!(old.trace(0)[2], 1.0);
+            assert_eq!(old.trace_len(0), 1);
+        }
     }
 
     /// Step-size schedule `(α = β, steps)` for the tabular runs: constant

@@ -196,6 +196,48 @@ impl Layout {
     }
 }
 
+/// Where the importance-sampling ratio `ρ = π(a|s)/b(a|s)` enters
+/// Greedy-GQ(λ)'s eligibility trace.
+///
+/// The paper does not write its trace out; it cites Maei & Sutton (2010),
+/// whose GQ(λ) uses `e ← φ + γλρe` (the default). The other reading,
+/// `e ← ρ(φ + γλe)`, is the trace of the state-value GTD(λ)/off-policy
+/// TD(λ) family; under a greedy target it also zeroes the current feature
+/// when the behaviour action is not greedy, and weighs it by ρ when it is.
+/// The two agree when `ρ = 1` on every step (on-policy). This switch exists
+/// so that the choice can be measured (`experiments/paper/ablation_trace_form.toml`,
+/// `docs/reproduction.md`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TraceForm {
+    /// `e ← φ + γλρ·e`: ρ multiplies the old trace only (GQ(λ), Maei &
+    /// Sutton 2010; the default).
+    #[default]
+    RhoOnOldTrace,
+    /// `e ← ρ·(φ + γλ·e)`: ρ multiplies the whole new trace.
+    RhoOnWholeTrace,
+}
+
+impl TraceForm {
+    /// Whether this is the default form (it is then not serialised, so
+    /// configs and result hashes written before the field existed are
+    /// unchanged).
+    pub fn is_default(&self) -> bool {
+        *self == TraceForm::RhoOnOldTrace
+    }
+
+    /// The amount a step adds to the trace entry of each active feature:
+    /// 1 for [`TraceForm::RhoOnOldTrace`], ρ for
+    /// [`TraceForm::RhoOnWholeTrace`].
+    #[inline(always)]
+    pub fn increment(self, rho: f64) -> f64 {
+        match self {
+            TraceForm::RhoOnOldTrace => 1.0,
+            TraceForm::RhoOnWholeTrace => rho,
+        }
+    }
+}
+
 /// How the configured step sizes α and β relate to the per-weight step.
 ///
 /// With tile coding, `num_active` weights move on every update, so a
