@@ -4,8 +4,9 @@
     horde bench --json > bench.json
     python3 benches/plot_throughput.py bench.json docs/performance_throughput.svg
 
-Plots every `learner_update` record: demon-updates per second (log scale)
-against demons (log scale), one line per learner/layout.
+Plots every `learner_update` record on the Mountain Car features (or on the
+features named by a third argument): demon-updates per second (log scale)
+against demons (log scale), one line per learner/layout/precision.
 """
 import json
 import math
@@ -13,9 +14,10 @@ import sys
 
 records = json.load(open(sys.argv[1]))
 out = sys.argv[2] if len(sys.argv) > 2 else "throughput.svg"
+features = sys.argv[3] if len(sys.argv) > 3 else "mountain_car_10x10x10"
 series = {}
 for r in records:
-    if r["what"] == "learner_update":
+    if r["what"] == "learner_update" and r["features"] == features:
         series.setdefault(r["learner"], []).append((r["demons"], r["per_second"]))
 
 W, H, L, R, T, B = 640, 400, 70, 170, 30, 50
@@ -34,7 +36,8 @@ def py(v):
 
 
 colours = {"gq_lambda": "#1f77b4", "gq_lambda/per_demon": "#1f77b4",
-           "tdc": "#d62728", "tdc/per_demon": "#d62728"}
+           "gq_lambda/f32": "#17becf",
+           "tdc": "#d62728", "tdc/per_demon": "#d62728", "tdc/f32": "#ff9896"}
 svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" '
        f'font-family="sans-serif" font-size="12">',
        f'<rect width="{W}" height="{H}" fill="white"/>']

@@ -18,7 +18,9 @@
 use crate::env::Environment;
 use crate::error::Diagnostics;
 use crate::features::{FeatureMap, TileCoder};
-use crate::learner::{GqLambda, Layout, LearnerShape, OffPolicyLearner, Tdc, Transition};
+use crate::learner::{
+    GqLambda, Layout, LearnerShape, OffPolicyLearner, Precision, Tdc, Transition,
+};
 use crate::rng::{run_rng, Stream};
 use crate::space::{Dimension, ObservationSpace};
 use rand::RngExt;
@@ -126,6 +128,8 @@ pub struct RecordedStep {
     pub next: usize,
     /// The behaviour's action.
     pub action: usize,
+    /// The environment's reward (−1 in Mountain Car).
+    pub reward: f64,
     /// `s'` is terminal (the goal).
     pub terminal: bool,
     /// The episode ends after this step (terminal or time-out): the learner
@@ -153,6 +157,78 @@ pub struct Recorded {
 }
 
 impl Recorded {
+    /// Records `steps` transitions of uniform-random behaviour on any
+    /// environment through `features` (bound to its observation space),
+    /// with episodes cut after `max_steps` steps, from the seed's behaviour
+    /// stream. The rewards are the environment's; the three potentials of an
+    /// observation are the squares of its first three dimensions normalised
+    /// to their bounds (cycling if it has fewer), so that shaped demons
+    /// disagree as in the paper's tasks. Fails if the feature map rejects
+    /// an observation or the environment an action.
+    pub fn from_env(
+        env: &mut dyn Environment,
+        features: &mut dyn FeatureMap,
+        steps: usize,
+        max_steps: usize,
+        seed: u64,
+    ) -> Result<Self, crate::error::HordeError> {
+        let space = env.observation_space();
+        let (nf, k) = (features.num_features(), features.num_active());
+        let na = env.num_actions().max(1);
+        let mut brng = run_rng(seed, 0, Stream::Behaviour);
+        let mut erng = run_rng(seed, 0, Stream::Environment);
+        let mut obs = vec![0.0; space.len()];
+        let mut active = Vec::with_capacity((steps + steps / 8 + 8) * k);
+        let mut phi = Vec::with_capacity(steps + steps / 8 + 8);
+        let mut out = Vec::with_capacity(steps);
+        let mut x = vec![0; k];
+        let mut push = |obs: &[f64], active: &mut Vec<usize>, phi: &mut Vec<[f64; 3]>| {
+            features.active(obs, &mut x)?;
+            active.extend_from_slice(&x);
+            let mut p = [0.0; 3];
+            for (i, v) in p.iter_mut().enumerate() {
+                let d = i % space.len().max(1);
+                let u = space.dim(d).normalise(obs[d]);
+                *v = u * u;
+            }
+            phi.push(p);
+            Ok::<usize, crate::error::HordeError>(phi.len() - 1)
+        };
+        env.reset(&mut erng, &mut obs);
+        let mut cur = push(&obs, &mut active, &mut phi)?;
+        let mut in_episode = 0;
+        while out.len() < steps {
+            let a = brng.random_range(0..na);
+            let o = env.step(a, &mut erng, &mut obs)?;
+            let next = push(&obs, &mut active, &mut phi)?;
+            in_episode += 1;
+            let last = o.terminated || in_episode >= max_steps;
+            out.push(RecordedStep {
+                obs: cur,
+                next,
+                action: a,
+                reward: o.reward,
+                terminal: o.terminated,
+                last,
+            });
+            if last {
+                env.reset(&mut erng, &mut obs);
+                in_episode = 0;
+                cur = push(&obs, &mut active, &mut phi)?;
+            } else {
+                cur = next;
+            }
+        }
+        Ok(Self {
+            num_features: nf,
+            num_active: k,
+            num_actions: na,
+            active,
+            phi,
+            steps: out,
+        })
+    }
+
     /// Records `steps` transitions of uniform-random behaviour with episodes
     /// cut after `max_steps` steps (time-outs, not terminal) and the goal at
     /// `goal` (0.6 is the paper's task), from the seed's behaviour stream.
@@ -186,6 +262,7 @@ impl Recorded {
                 obs: cur,
                 next,
                 action: a,
+                reward: -1.0,
                 terminal,
                 last,
             });
@@ -261,11 +338,12 @@ impl DemonSet {
         self.scale.is_empty()
     }
 
-    /// Writes every demon's reward `−1 + c·(γΦ(s') − Φ(s))` (`Φ(s') = 0`
+    /// Writes every demon's reward `base + c·(γΦ(s') − Φ(s))` (`Φ(s') = 0`
     /// when terminal) into `out`.
     #[inline]
     pub fn rewards(
         &self,
+        base: f64,
         gamma: f64,
         phi: &[f64; 3],
         phi_next: &[f64; 3],
@@ -274,10 +352,10 @@ impl DemonSet {
     ) {
         for ((r, p), &c) in out.iter_mut().zip(&self.potential).zip(&self.scale) {
             *r = match *p {
-                None => -1.0,
+                None => base,
                 Some(k) => {
                     let next = if terminal { 0.0 } else { phi_next[k] };
-                    -1.0 + c * (gamma * next - phi[k])
+                    base + c * (gamma * next - phi[k])
                 }
             };
         }
@@ -301,6 +379,7 @@ pub fn replay(
     for _ in 0..steps {
         let st = stream.steps[i];
         demons.rewards(
+            st.reward,
             gamma,
             &stream.phi[st.obs],
             &stream.phi[st.next],
@@ -329,11 +408,27 @@ pub fn replay(
 /// The learners benchmarked: the paper's Greedy-GQ(λ) (α = 0.1, β = 0.0001,
 /// γ = 0.99, λ = 0.4) and TDC with the same steps, in either layout.
 pub fn paper_learner(name: &str, layout: Layout) -> Option<Box<dyn OffPolicyLearner>> {
+    paper_learner_with(name, layout, Precision::F64)
+}
+
+/// [`paper_learner`] with the given weight precision (`F32` needs
+/// `Layout::Batched`).
+pub fn paper_learner_with(
+    name: &str,
+    layout: Layout,
+    precision: Precision,
+) -> Option<Box<dyn OffPolicyLearner>> {
     match name {
         "gq_lambda" => Some(Box::new(
-            GqLambda::new(0.1, 0.0001, 0.99, 0.4).with_layout(layout),
+            GqLambda::new(0.1, 0.0001, 0.99, 0.4)
+                .with_layout(layout)
+                .with_precision(precision),
         )),
-        "tdc" => Some(Box::new(Tdc::new(0.1, 0.0001, 0.99).with_layout(layout))),
+        "tdc" => Some(Box::new(
+            Tdc::new(0.1, 0.0001, 0.99)
+                .with_layout(layout)
+                .with_precision(precision),
+        )),
         _ => None,
     }
 }
@@ -442,39 +537,7 @@ pub const MOUNTAIN_CAR_FEATURES: &str = "mountain_car_10x10x10";
 pub fn mountain_car_learner_table(quick: bool) -> Vec<BenchRecord> {
     let budget = Duration::from_millis(if quick { 100 } else { 600 });
     let stream = Recorded::mountain_car(50_000, 2000, 0.6, 2015);
-    let mut out = Vec::new();
-    for name in ["tdc", "gq_lambda"] {
-        for layout in [Layout::Batched, Layout::PerDemon] {
-            let label = match layout {
-                Layout::Batched => name.to_string(),
-                Layout::PerDemon => format!("{name}/per_demon"),
-            };
-            for &nd in &DEMON_COUNTS {
-                let Some(mut learner) = paper_learner(name, layout) else {
-                    continue;
-                };
-                let rate = learner_throughput(learner.as_mut(), &stream, nd, budget);
-                out.push(BenchRecord {
-                    what: "learner_update".into(),
-                    learner: label.clone(),
-                    features: MOUNTAIN_CAR_FEATURES.into(),
-                    demons: nd,
-                    per_second: rate,
-                    unit: "demon-updates/s".into(),
-                });
-                if nd == 16 {
-                    out.push(BenchRecord {
-                        what: "state_bytes".into(),
-                        learner: label.clone(),
-                        features: MOUNTAIN_CAR_FEATURES.into(),
-                        demons: nd,
-                        per_second: learner.state_bytes_per_demon() as f64,
-                        unit: "bytes/demon".into(),
-                    });
-                }
-            }
-        }
-    }
+    let mut out = learner_table(&stream, MOUNTAIN_CAR_FEATURES, &DEMON_COUNTS, budget);
     out.push(BenchRecord {
         what: "tile_coder".into(),
         learner: "-".into(),
@@ -483,6 +546,54 @@ pub fn mountain_car_learner_table(quick: bool) -> Vec<BenchRecord> {
         per_second: tile_coder_throughput(budget),
         unit: "observations/s".into(),
     });
+    out
+}
+
+/// `learner_update` (demon-updates/s) records of TDC and Greedy-GQ(λ) —
+/// batched f64, per-demon reference, batched f32 — at each of `counts`
+/// demons replaying `stream`, plus one `state_bytes` record per learner (at
+/// 16 demons), each measured for about `budget` (see [`learner_throughput`]).
+pub fn learner_table(
+    stream: &Recorded,
+    features: &str,
+    counts: &[usize],
+    budget: Duration,
+) -> Vec<BenchRecord> {
+    let mut out = Vec::new();
+    let variants = [
+        (Layout::Batched, Precision::F64, ""),
+        (Layout::PerDemon, Precision::F64, "/per_demon"),
+        (Layout::Batched, Precision::F32, "/f32"),
+    ];
+    for name in ["tdc", "gq_lambda"] {
+        for (layout, precision, suffix) in variants {
+            let label = format!("{name}{suffix}");
+            for &nd in counts {
+                let Some(mut learner) = paper_learner_with(name, layout, precision) else {
+                    continue;
+                };
+                let rate = learner_throughput(learner.as_mut(), stream, nd, budget);
+                out.push(BenchRecord {
+                    what: "learner_update".into(),
+                    learner: label.clone(),
+                    features: features.into(),
+                    demons: nd,
+                    per_second: rate,
+                    unit: "demon-updates/s".into(),
+                });
+                if nd == 16 {
+                    out.push(BenchRecord {
+                        what: "state_bytes".into(),
+                        learner: label.clone(),
+                        features: features.into(),
+                        demons: nd,
+                        per_second: learner.state_bytes_per_demon() as f64,
+                        unit: "bytes/demon".into(),
+                    });
+                }
+            }
+        }
+    }
     out
 }
 
@@ -544,10 +655,10 @@ mod tests {
     fn demon_set_rewards() {
         let d = DemonSet::new(4);
         let mut r = [0.0; 4];
-        d.rewards(0.5, &[0.2, 0.4, 0.6], &[1.0, 1.0, 1.0], false, &mut r);
+        d.rewards(-1.0, 0.5, &[0.2, 0.4, 0.6], &[1.0, 1.0, 1.0], false, &mut r);
         assert_eq!(r[0], -1.0);
         assert!((r[1] - (-1.0 + 1.0 * (0.5 - 0.2))).abs() < 1e-12);
-        d.rewards(0.5, &[0.2, 0.4, 0.6], &[1.0, 1.0, 1.0], true, &mut r);
+        d.rewards(-1.0, 0.5, &[0.2, 0.4, 0.6], &[1.0, 1.0, 1.0], true, &mut r);
         assert!((r[2] - (-1.0 - d.scale[2] * 0.4)).abs() < 1e-12);
         assert!(format_table(&[]).starts_with("what"));
     }

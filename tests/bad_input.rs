@@ -153,6 +153,22 @@ fn unknown_enum_value_lists_the_allowed_ones() {
 }
 
 #[test]
+fn f32_needs_the_batched_layout() {
+    let msg = error_of(&GOOD.replace(
+        "lambda = 0.4",
+        "lambda = 0.4\nprecision = \"f32\"\nlayout = \"per_demon\"",
+    ));
+    assert_mentions(&msg, &["bad.toml", "learner.precision", "f32", "batched"]);
+    let msg = error_of(&GOOD.replace("lambda = 0.4", "lambda = 0.4\nprecision = \"f16\""));
+    assert_mentions(&msg, &["learner.precision", "f16", "f64", "f32"]);
+    // With the batched layout f32 is accepted.
+    let text = GOOD.replace("lambda = 0.4", "lambda = 0.4\nprecision = \"f32\"");
+    let built =
+        ExperimentConfig::from_toml_str(&text, "f32.toml").and_then(|c| c.build("f32.toml"));
+    assert!(built.is_ok(), "{:?}", built.err().map(|e| e.to_string()));
+}
+
+#[test]
 fn errors_are_typed() {
     let e = ExperimentConfig::from_toml_str(&GOOD.replace("gamma = 0.99", "gamma = 2.0"), "x.toml")
         .and_then(|c| c.build("x.toml"));

@@ -21,8 +21,11 @@
 //! instead. `quick` shortens every measurement (for CI smoke runs).
 
 use anyhow::{Context, Result};
-use horde::bench::{env_throughput, format_table, mountain_car_learner_table, BenchRecord};
+use horde::bench::{
+    env_throughput, format_table, learner_table, mountain_car_learner_table, BenchRecord, Recorded,
+};
 use horde::config::{environment_from_str, ExperimentConfig};
+use horde::features::{FeatureMap, TileCoder};
 use std::time::{Duration, Instant};
 
 /// The paper's full Mountain Car suite (embedded, so `horde bench` works
@@ -49,6 +52,10 @@ pub fn run(json: bool, quick: bool) -> Result<()> {
         if quick { "~0.1 s" } else { "~0.6 s" }
     );
     records.extend(mountain_car_learner_table(quick));
+    match cart_pole_learner_table(quick) {
+        Ok(r) => records.extend(r),
+        Err(e) => eprintln!("horde bench: skipping the Cart-Pole learner rows: {e:#}"),
+    }
     let budget = Duration::from_millis(if quick { 100 } else { 1000 });
     for (name, text) in ENVIRONMENTS {
         match environment_from_str(text, name) {
@@ -71,6 +78,38 @@ pub fn run(json: bool, quick: bool) -> Result<()> {
         outln!("{}", format_table(&records));
     }
     Ok(())
+}
+
+/// The paper's Cart-Pole features: 10 tilings of 10 intervals per dimension
+/// over the four observation dimensions, 2 actions.
+pub const CART_POLE_FEATURES: &str = "cart_pole_10x10^4x10";
+
+/// Demon counts of the Cart-Pole rows: its 2 × 146 410 state-action
+/// features take 7 MB of θ, w and e per demon (f64), so 1024 demons would
+/// need 7 GB; the rows stop at 256.
+pub const CART_POLE_DEMON_COUNTS: [usize; 4] = [1, 16, 64, 256];
+
+/// Learner rows on the Cart-Pole features, replaying uniform-random
+/// behaviour on the analytic Cart-Pole (its own rewards; potentials from
+/// the normalised observation, see [`Recorded::from_env`]).
+fn cart_pole_learner_table(quick: bool) -> Result<Vec<BenchRecord>> {
+    let mut env = environment_from_str("type = \"cart_pole\"", "cart_pole")
+        .context("the Cart-Pole environment")?;
+    let mut coder = TileCoder::new(10, vec![10, 10, 10, 10]);
+    let mut diag = horde::error::Diagnostics::new();
+    coder.bind(&env.observation_space(), &mut diag);
+    if !diag.is_empty() {
+        anyhow::bail!("binding the Cart-Pole tile coder: {diag:?}");
+    }
+    let stream = Recorded::from_env(env.as_mut(), &mut coder, 50_000, 1000, 2015)
+        .context("recording a Cart-Pole stream")?;
+    let budget = Duration::from_millis(if quick { 100 } else { 600 });
+    Ok(learner_table(
+        &stream,
+        CART_POLE_FEATURES,
+        &CART_POLE_DEMON_COUNTS,
+        budget,
+    ))
 }
 
 /// Times a slice of the paper's Mountain Car suite on every core and

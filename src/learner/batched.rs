@@ -52,22 +52,132 @@
 //! trace outlives it).
 
 use super::{GreedyTies, TraceForm, Transition};
+use num_traits::Float;
+use std::fmt::Debug;
+use std::ops::{AddAssign, MulAssign, SubAssign};
+
+/// The floating-point type of the batched weights: `f64` (the default,
+/// bit-identical to the per-demon reference) or `f32` (half the bytes,
+/// twice the lanes per vector instruction; see [`super::Precision`]).
+pub(crate) trait Real:
+    Float + AddAssign + SubAssign + MulAssign + Default + Debug + Send + Sync + 'static
+{
+    /// What a demon's cut is compared as, in the masked `wᵀe` terms: exact
+    /// for every step offset that can occur.
+    type Cut: Copy + PartialOrd + Default + Debug + Send + Sync;
+    /// `x` rounded to this type.
+    fn of(x: f64) -> Self;
+    /// This value as f64 (exact).
+    fn wide(self) -> f64;
+    /// A step offset (`step − min cut`) as a [`Real::Cut`].
+    fn cut(offset: u64) -> Self::Cut;
+    /// `x` if `keep`, else `+0.0`, branch-free (adding `+0.0` leaves a
+    /// sum's bits unchanged).
+    fn keep_if(x: Self, keep: bool) -> Self;
+}
+
+impl Real for f64 {
+    /// Exact below 2⁵³.
+    type Cut = f64;
+    #[inline(always)]
+    fn of(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn wide(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn cut(offset: u64) -> f64 {
+        offset as f64
+    }
+    #[inline(always)]
+    fn keep_if(x: f64, keep: bool) -> f64 {
+        f64::from_bits(x.to_bits() & u64::from(keep).wrapping_neg())
+    }
+}
+
+impl Real for f32 {
+    /// Same width as the f32 lanes (so the masks vectorise with them); an
+    /// offset is at most the history's length in steps, which no memory
+    /// holds 2³² of.
+    type Cut = u32;
+    #[inline(always)]
+    fn of(x: f64) -> Self {
+        x as f32
+    }
+    #[inline(always)]
+    fn wide(self) -> f64 {
+        f64::from(self)
+    }
+    #[inline(always)]
+    fn cut(offset: u64) -> u32 {
+        u32::try_from(offset).unwrap_or(u32::MAX)
+    }
+    #[inline(always)]
+    fn keep_if(x: f32, keep: bool) -> f32 {
+        f32::from_bits(x.to_bits() & u32::from(keep).wrapping_neg())
+    }
+}
+
+/// A batched learner in one of the two precisions (chosen once, in
+/// `init`; the per-step work inside is monomorphic).
+#[derive(Clone, Debug)]
+pub(crate) enum Fast<A, B> {
+    /// f64 weights.
+    F64(A),
+    /// f32 weights.
+    F32(B),
+}
+
+/// Batched Greedy-GQ(λ) in either precision.
+pub(crate) type GqFast = Fast<GqBatched<f64>, GqBatched<f32>>;
+/// Batched TDC in either precision.
+pub(crate) type TdcFast = Fast<TdcBatched<f64>, TdcBatched<f32>>;
+
+/// `each!(fast, f => body)`: `body` with `f` bound to the learner inside
+/// a [`Fast`], whichever precision it has.
+macro_rules! each {
+    ($fast:expr, $f:ident => $body:expr) => {
+        match $fast {
+            $crate::learner::batched::Fast::F64($f) => $body,
+            $crate::learner::batched::Fast::F32($f) => $body,
+        }
+    };
+}
+pub(crate) use each;
+
+/// The row length for `real` demons: from one vector's worth of demons on
+/// (64 bytes: 8 f64 or 16 f32), rounded up to a multiple of it, so that
+/// every pass over a row is whole vectors with no scalar remainder (31
+/// demons run at ~16 M demon-updates/s, 32 at ~20 M). The extra columns are
+/// demons with reward 0 and no effect on the real ones: columns never mix,
+/// the history window is taken over the real demons' cuts only, and a
+/// padded column stays exactly zero (δ = 0 throughout).
+fn padded<T>(real: usize) -> usize {
+    let lanes = (64 / std::mem::size_of::<T>()).max(1);
+    if real < lanes {
+        real
+    } else {
+        real.div_ceil(lanes) * lanes
+    }
+}
 
 /// One feature-major row: `v[j · nd .. (j + 1) · nd]`.
 #[inline(always)]
-fn row(v: &[f64], j: usize, nd: usize) -> &[f64] {
+fn row<T>(v: &[T], j: usize, nd: usize) -> &[T] {
     &v[j * nd..(j + 1) * nd]
 }
 
 /// One mutable feature-major row.
 #[inline(always)]
-fn row_mut(v: &mut [f64], j: usize, nd: usize) -> &mut [f64] {
+fn row_mut<T>(v: &mut [T], j: usize, nd: usize) -> &mut [T] {
     &mut v[j * nd..(j + 1) * nd]
 }
 
 /// `acc[d] += x[d]`.
 #[inline(always)]
-fn add_into(acc: &mut [f64], x: &[f64]) {
+fn add_into<T: Real>(acc: &mut [T], x: &[T]) {
     for (a, &v) in acc.iter_mut().zip(x) {
         *a += v;
     }
@@ -75,7 +185,7 @@ fn add_into(acc: &mut [f64], x: &[f64]) {
 
 /// `acc[d] -= x[d]`.
 #[inline(always)]
-fn sub_into(acc: &mut [f64], x: &[f64]) {
+fn sub_into<T: Real>(acc: &mut [T], x: &[T]) {
     for (a, &v) in acc.iter_mut().zip(x) {
         *a -= v;
     }
@@ -83,7 +193,7 @@ fn sub_into(acc: &mut [f64], x: &[f64]) {
 
 /// `acc[d] += s[d] · x[d]`.
 #[inline(always)]
-fn add_scaled(acc: &mut [f64], s: &[f64], x: &[f64]) {
+fn add_scaled<T: Real>(acc: &mut [T], s: &[T], x: &[T]) {
     for ((a, &s), &v) in acc.iter_mut().zip(s).zip(x) {
         *a += s * v;
     }
@@ -91,33 +201,39 @@ fn add_scaled(acc: &mut [f64], s: &[f64], x: &[f64]) {
 
 /// Feature-major primary and secondary weights of every demon.
 #[derive(Clone, Debug, Default)]
-pub(crate) struct Columns {
+pub(crate) struct Columns<T> {
     /// State features per action block.
     pub(crate) nf: usize,
     /// Actions.
     pub(crate) na: usize,
-    /// Demons (the row length).
+    /// The row length: the demons, padded (see [`padded`]).
     pub(crate) nd: usize,
+    /// The real demons (the first `real` columns).
+    pub(crate) real: usize,
     /// θ, `(num_actions · num_features) × num_demons`.
-    pub(crate) theta: Vec<f64>,
+    pub(crate) theta: Vec<T>,
     /// w, same layout.
-    pub(crate) w: Vec<f64>,
+    pub(crate) w: Vec<T>,
 }
 
-impl Columns {
-    fn new(nf: usize, na: usize, nd: usize) -> Self {
+impl<T: Real> Columns<T> {
+    fn new(nf: usize, na: usize, real: usize) -> Self {
+        let nd = padded::<T>(real);
         Self {
             nf,
             na,
             nd,
-            theta: vec![0.0; nf * na * nd],
-            w: vec![0.0; nf * na * nd],
+            real,
+            theta: vec![T::zero(); nf * na * nd],
+            w: vec![T::zero(); nf * na * nd],
         }
     }
 
     /// Demon `d`'s column of `v`, action-major (`[a · nf + i]`).
-    pub(crate) fn column(&self, v: &[f64], d: usize) -> Vec<f64> {
-        (0..self.nf * self.na).map(|j| v[j * self.nd + d]).collect()
+    pub(crate) fn column(&self, v: &[T], d: usize) -> Vec<f64> {
+        (0..self.nf * self.na)
+            .map(|j| v[j * self.nd + d].wide())
+            .collect()
     }
 
     /// `Q_d(s, b)` for one demon: `out[b]`, summed in the order of `active`.
@@ -125,11 +241,11 @@ impl Columns {
         let nd = self.nd;
         for (b, q) in out.iter_mut().enumerate() {
             let base = b * self.nf;
-            let mut sum = 0.0;
+            let mut sum = T::zero();
             for &i in active {
                 sum += self.theta[(base + i) * nd + d];
             }
-            *q = sum;
+            *q = sum.wide();
         }
     }
 
@@ -137,13 +253,16 @@ impl Columns {
     pub(crate) fn q_all(&self, active: &[usize], out: &mut [f64]) {
         let (nd, na) = (self.nd, self.na);
         for b in 0..na {
-            for d in 0..nd {
+            for d in 0..self.real {
                 out[d * na + b] = 0.0;
             }
             for &i in active {
-                let r = row(&self.theta, b * self.nf + i, nd);
+                let r = &row(&self.theta, b * self.nf + i, nd)[..self.real];
+                // Summed in T (the f64 output holds a T exactly), as the
+                // learner's own sums are.
                 for (d, &v) in r.iter().enumerate() {
-                    out[d * na + b] += v;
+                    let o = &mut out[d * na + b];
+                    *o = (T::of(*o) + v).wide();
                 }
             }
         }
@@ -160,7 +279,8 @@ impl Columns {
             for &i in active {
                 let r = row(&self.theta, b * self.nf + i, nd);
                 for (m, &d) in members.iter().enumerate() {
-                    out[m * na + b] += r[d];
+                    let o = &mut out[m * na + b];
+                    *o = (T::of(*o) + r[d]).wide();
                 }
             }
         }
@@ -169,11 +289,11 @@ impl Columns {
     /// `q[b · nd + d] = Σ_k θ[(b · nf + active[k]), d]` for every action
     /// (summed in the order of `active`, from 0).
     #[inline]
-    fn values_all_actions(&self, active: &[usize], q: &mut [f64]) {
+    fn values_all_actions(&self, active: &[usize], q: &mut [T]) {
         let nd = self.nd;
         for b in 0..self.na {
             let acc = &mut q[b * nd..(b + 1) * nd];
-            acc.fill(0.0);
+            acc.fill(T::zero());
             for &i in active {
                 add_into(acc, row(&self.theta, b * self.nf + i, nd));
             }
@@ -183,45 +303,45 @@ impl Columns {
 
 /// Per-demon scratch shared by both batched learners.
 #[derive(Clone, Debug, Default)]
-struct Scratch {
+struct Scratch<T> {
     /// `Q(s, b)` per demon, action-major (`[b · nd + d]`).
-    q_s: Vec<f64>,
+    q_s: Vec<T>,
     /// `Q(s', b)`, same layout.
-    q_next: Vec<f64>,
+    q_next: Vec<T>,
     /// `π_d(b|s')`, same layout.
-    pi_next: Vec<f64>,
+    pi_next: Vec<T>,
     /// `π_d(b|s)`, same layout.
-    pi_s: Vec<f64>,
+    pi_s: Vec<T>,
     /// Per demon: the maximum action value (greedy scratch).
-    max: Vec<f64>,
+    max: Vec<T>,
     /// Per demon: `1/k` or a found-flag (greedy scratch).
-    k: Vec<f64>,
+    k: Vec<T>,
     /// Per demon: the greedy value of `s'`.
-    v_next: Vec<f64>,
+    v_next: Vec<T>,
     /// Per demon: δ.
-    delta: Vec<f64>,
+    delta: Vec<T>,
     /// Per demon: a scaled step (αδ, βδ, …), reused.
-    step: Vec<f64>,
+    step: Vec<T>,
     /// Per demon: a correction coefficient, reused.
-    coef: Vec<f64>,
+    coef: Vec<T>,
     /// Per demon: `wᵀφ`.
-    w_phi: Vec<f64>,
+    w_phi: Vec<T>,
 }
 
-impl Scratch {
+impl<T: Real> Scratch<T> {
     fn new(na: usize, nd: usize) -> Self {
         Self {
-            q_s: vec![0.0; na * nd],
-            q_next: vec![0.0; na * nd],
-            pi_next: vec![0.0; na * nd],
-            pi_s: vec![0.0; na * nd],
-            max: vec![0.0; nd],
-            k: vec![0.0; nd],
-            v_next: vec![0.0; nd],
-            delta: vec![0.0; nd],
-            step: vec![0.0; nd],
-            coef: vec![0.0; nd],
-            w_phi: vec![0.0; nd],
+            q_s: vec![T::zero(); na * nd],
+            q_next: vec![T::zero(); na * nd],
+            pi_next: vec![T::zero(); na * nd],
+            pi_s: vec![T::zero(); na * nd],
+            max: vec![T::zero(); nd],
+            k: vec![T::zero(); nd],
+            v_next: vec![T::zero(); nd],
+            delta: vec![T::zero(); nd],
+            step: vec![T::zero(); nd],
+            coef: vec![T::zero(); nd],
+            w_phi: vec![T::zero(); nd],
         }
     }
 
@@ -230,38 +350,31 @@ impl Scratch {
     /// [`super::greedy_policy`] for every finite `Q` (and for any `Q` that is not
     /// NaN for every action).
     #[inline]
-    fn greedy_rows(
-        q: &[f64],
-        nd: usize,
-        ties: GreedyTies,
-        pi: &mut [f64],
-        max: &mut [f64],
-        k: &mut [f64],
-    ) {
+    fn greedy_rows(q: &[T], nd: usize, ties: GreedyTies, pi: &mut [T], max: &mut [T], k: &mut [T]) {
         let na = q.len() / nd.max(1);
-        max.fill(f64::NEG_INFINITY);
+        max.fill(T::neg_infinity());
         for b in 0..na {
             for (m, &v) in max.iter_mut().zip(&q[b * nd..(b + 1) * nd]) {
                 *m = if v > *m { v } else { *m };
             }
         }
-        k.fill(0.0);
+        k.fill(T::zero());
         match ties {
             GreedyTies::Uniform => {
                 for b in 0..na {
                     let qb = &q[b * nd..(b + 1) * nd];
                     for ((c, &v), &m) in k.iter_mut().zip(qb).zip(max.iter()) {
-                        *c += if v == m { 1.0 } else { 0.0 };
+                        *c += if v == m { T::one() } else { T::zero() };
                     }
                 }
                 for c in k.iter_mut() {
-                    *c = 1.0 / *c;
+                    *c = T::one() / *c;
                 }
                 for b in 0..na {
                     let qb = &q[b * nd..(b + 1) * nd];
                     let pb = &mut pi[b * nd..(b + 1) * nd];
                     for (((p, &v), &m), &c) in pb.iter_mut().zip(qb).zip(max.iter()).zip(k.iter()) {
-                        *p = if v == m { c } else { 0.0 };
+                        *p = if v == m { c } else { T::zero() };
                     }
                 }
             }
@@ -272,9 +385,9 @@ impl Scratch {
                     for (((p, &v), &m), f) in
                         pb.iter_mut().zip(qb).zip(max.iter()).zip(k.iter_mut())
                     {
-                        let is = (v == m) & (*f == 0.0);
-                        *p = if is { 1.0 } else { 0.0 };
-                        *f = if is { 1.0 } else { *f };
+                        let is = (v == m) & (*f == T::zero());
+                        *p = if is { T::one() } else { T::zero() };
+                        *f = if is { T::one() } else { *f };
                     }
                 }
             }
@@ -286,7 +399,7 @@ impl Scratch {
     /// over `b` in order as the reference does.
     #[inline]
     fn next_values(&mut self, nd: usize, ties: GreedyTies, terminal: bool) {
-        self.v_next.fill(0.0);
+        self.v_next.fill(T::zero());
         if terminal {
             return;
         }
@@ -303,7 +416,7 @@ impl Scratch {
             let qb = &self.q_next[b * nd..(b + 1) * nd];
             let pb = &self.pi_next[b * nd..(b + 1) * nd];
             for ((v, &p), &q) in self.v_next.iter_mut().zip(pb).zip(qb) {
-                *v += if p > 0.0 { p * q } else { 0.0 };
+                *v += if p > T::zero() { p * q } else { T::zero() };
             }
         }
     }
@@ -311,15 +424,15 @@ impl Scratch {
     /// `θ[(b · nf + i), d] −= corr_d · π_d(b|s')` over `next_active`, action
     /// by action, skipping demons (and whole actions) where `π_d(b|s') = 0`
     /// as the reference does. `self.step` holds `corr_d`.
-    fn correct(&mut self, cols: &mut Columns, next_active: &[usize]) {
+    fn correct(&mut self, cols: &mut Columns<T>, next_active: &[usize]) {
         let nd = cols.nd;
         for b in 0..cols.na {
             let pi = &self.pi_next[b * nd..(b + 1) * nd];
-            let mut any = false;
             for ((c, &p), &corr) in self.coef.iter_mut().zip(pi).zip(&self.step) {
-                *c = if p > 0.0 { corr * p } else { 0.0 };
-                any |= p > 0.0;
+                *c = if p > T::zero() { corr * p } else { T::zero() };
             }
+            // Whether a real demon moves (padded columns never need to).
+            let any = pi[..cols.real].iter().any(|&p| p > T::zero());
             if !any {
                 continue;
             }
@@ -333,15 +446,17 @@ impl Scratch {
 /// Batched TDC (Greedy-GQ without traces): the reference's arithmetic, one
 /// row of demons at a time.
 #[derive(Clone, Debug, Default)]
-pub(crate) struct TdcBatched {
-    pub(crate) cols: Columns,
-    s: Scratch,
+pub(crate) struct TdcBatched<T> {
+    pub(crate) cols: Columns<T>,
+    s: Scratch<T>,
 }
 
-impl TdcBatched {
-    pub(crate) fn new(nf: usize, na: usize, nd: usize) -> Self {
+impl<T: Real> TdcBatched<T> {
+    pub(crate) fn new(nf: usize, na: usize, real: usize) -> Self {
+        let cols = Columns::new(nf, na, real);
+        let nd = cols.nd;
         Self {
-            cols: Columns::new(nf, na, nd),
+            cols,
             s: Scratch::new(na, nd),
         }
     }
@@ -355,14 +470,15 @@ impl TdcBatched {
         gamma: f64,
         ties: GreedyTies,
     ) {
+        let (alpha, beta, gamma) = (T::of(alpha), T::of(beta), T::of(gamma));
         let (nf, nd) = (self.cols.nf, self.cols.nd);
         let a = t.action;
         let s = &mut self.s;
         let cols = &mut self.cols;
         // Q(s, a) and wᵀφ, in tiling order.
         let q_sa = &mut s.q_s[..nd];
-        q_sa.fill(0.0);
-        s.w_phi.fill(0.0);
+        q_sa.fill(T::zero());
+        s.w_phi.fill(T::zero());
         for &i in t.active {
             add_into(q_sa, row(&cols.theta, a * nf + i, nd));
             add_into(&mut s.w_phi, row(&cols.w, a * nf + i, nd));
@@ -378,7 +494,7 @@ impl TdcBatched {
             .zip(&s.v_next)
             .zip(&s.q_s[..nd])
         {
-            *dl = r + gamma * v - q;
+            *dl = T::of(r) + gamma * v - q;
         }
         // θ += αδφ
         for (st, &dl) in s.step.iter_mut().zip(&s.delta) {
@@ -424,18 +540,18 @@ struct Entry {
 /// Batched Greedy-GQ(λ) with the shared trace history (see the module
 /// documentation).
 #[derive(Clone, Debug, Default)]
-pub(crate) struct GqBatched {
-    pub(crate) cols: Columns,
+pub(crate) struct GqBatched<T: Real> {
+    pub(crate) cols: Columns<T>,
     /// Traces, feature-major.
-    e: Vec<f64>,
+    e: Vec<T>,
     /// The kept history, oldest first.
     hist: Vec<Entry>,
     /// Per state-action feature: the last step it was accumulated at.
     last_seen: Vec<u64>,
     /// Per demon: the step since which its trace has not been cut.
     cut: Vec<u64>,
-    /// `cut` as f64 (exact below 2⁵³ steps), for the vectorised mask.
-    cut_f: Vec<f64>,
+    /// `cut − min cut` as a [`Real::Cut`] (exact), for the vectorised mask.
+    cut_f: Vec<T::Cut>,
     /// `min_d cut_d` (the history starts there).
     min_cut: u64,
     /// `max_d cut_d`.
@@ -445,31 +561,33 @@ pub(crate) struct GqBatched {
     /// No step since `start_episode`.
     fresh: bool,
     /// Per demon: the trace factor γλρ.
-    factor: Vec<f64>,
+    factor: Vec<T>,
     /// Per demon: what an active feature adds to the trace (1 or ρ).
-    inc: Vec<f64>,
+    inc: Vec<T>,
     /// Per demon: `wᵀe`.
-    w_e: Vec<f64>,
-    s: Scratch,
+    w_e: Vec<T>,
+    s: Scratch<T>,
 }
 
-impl GqBatched {
-    pub(crate) fn new(nf: usize, na: usize, nd: usize, num_active: usize) -> Self {
+impl<T: Real> GqBatched<T> {
+    pub(crate) fn new(nf: usize, na: usize, real: usize, num_active: usize) -> Self {
         let nw = nf * na;
+        let cols = Columns::new(nf, na, real);
+        let nd = cols.nd;
         Self {
-            cols: Columns::new(nf, na, nd),
-            e: vec![0.0; nw * nd],
+            cols,
+            e: vec![T::zero(); nw * nd],
             hist: Vec::with_capacity((64 * num_active).max(nw)),
             last_seen: vec![0; nw],
             cut: vec![0; nd],
-            cut_f: vec![0.0; nd],
+            cut_f: vec![T::Cut::default(); nd],
             min_cut: 0,
             max_cut: 0,
             step: 0,
             fresh: true,
-            factor: vec![0.0; nd],
-            inc: vec![1.0; nd],
-            w_e: vec![0.0; nd],
+            factor: vec![T::zero(); nd],
+            inc: vec![T::one(); nd],
+            w_e: vec![T::zero(); nd],
             s: Scratch::new(na, nd),
         }
     }
@@ -479,7 +597,7 @@ impl GqBatched {
         let nd = self.cols.nd;
         for en in &self.hist {
             if en.p < self.min_cut {
-                row_mut(&mut self.e, en.j, nd).fill(0.0);
+                row_mut(&mut self.e, en.j, nd).fill(T::zero());
             }
         }
         self.hist.clear();
@@ -494,6 +612,11 @@ impl GqBatched {
         }
         let c = self.cut[d];
         self.hist.iter().filter(|en| en.p < c && c <= en.t).count()
+    }
+
+    /// Bytes of one weight (8 for f64, 4 for f32).
+    pub(crate) fn weight_bytes(&self) -> usize {
+        std::mem::size_of::<T>()
     }
 
     /// Bytes held by the shared trace history (its capacity).
@@ -518,6 +641,8 @@ impl GqBatched {
         ties: GreedyTies,
         form: TraceForm,
     ) {
+        let (alpha, beta) = (T::of(alpha), T::of(beta));
+        let (gamma, lambda) = (T::of(gamma), T::of(lambda));
         let (nf, nd) = (self.cols.nf, self.cols.nd);
         let a = t.action;
         self.step += 1;
@@ -532,14 +657,19 @@ impl GqBatched {
         }
         Scratch::greedy_rows(&s.q_s, nd, ties, &mut s.pi_s, &mut s.max, &mut s.k);
         s.next_values(nd, ties, t.terminal);
-        let bp = t.behaviour_prob;
+        let bp = T::of(t.behaviour_prob);
         let q_sa = &s.q_s[a * nd..(a + 1) * nd];
         let pi_a = &s.pi_s[a * nd..(a + 1) * nd];
         for d in 0..nd {
-            s.delta[d] = t.rewards[d] + gamma * s.v_next[d] - q_sa[d];
+            // Padded columns get reward 0.
+            let r = t.rewards.get(d).map_or(T::zero(), |&r| T::of(r));
+            s.delta[d] = r + gamma * s.v_next[d] - q_sa[d];
             let rho = pi_a[d] / bp;
             self.factor[d] = gamma * lambda * rho;
-            self.inc[d] = form.increment(rho);
+            self.inc[d] = match form {
+                TraceForm::RhoOnOldTrace => T::one(),
+                TraceForm::RhoOnWholeTrace => rho,
+            };
         }
 
         // New cuts, then the history window [min cut, now].
@@ -550,16 +680,23 @@ impl GqBatched {
             self.fresh = false;
         } else {
             for (c, &f) in self.cut.iter_mut().zip(&self.factor) {
-                if f == 0.0 {
+                if f == T::zero() {
                     *c = now;
                 }
             }
         }
+        // Padded columns count as cut now: they never hold the window open.
+        let real = cols.real;
+        self.cut[real..].fill(now);
         let (mut lo, mut hi) = (u64::MAX, 0);
-        for (&c, cf) in self.cut.iter().zip(self.cut_f.iter_mut()) {
+        for &c in &self.cut[..real] {
             lo = lo.min(c);
             hi = hi.max(c);
-            *cf = c as f64;
+        }
+        // Offsets from `lo`: every step compared with a cut below is in the
+        // window `[lo, now]`.
+        for (&c, cf) in self.cut.iter().zip(self.cut_f.iter_mut()) {
+            *cf = T::cut(c - lo);
         }
         self.min_cut = lo;
         self.max_cut = hi;
@@ -578,7 +715,7 @@ impl GqBatched {
             if !was_fresh {
                 for en in &self.hist[..drop] {
                     if en.p < old_lo && self.last_seen[en.j] < lo {
-                        row_mut(&mut self.e, en.j, nd).fill(0.0);
+                        row_mut(&mut self.e, en.j, nd).fill(T::zero());
                     }
                 }
             }
@@ -587,7 +724,7 @@ impl GqBatched {
         let cur = self.hist.len() - t.active.len();
 
         // wᵀφ with the old w.
-        s.w_phi.fill(0.0);
+        s.w_phi.fill(T::zero());
         for &i in t.active {
             add_into(&mut s.w_phi, row(&cols.w, a * nf + i, nd));
         }
@@ -606,14 +743,14 @@ impl GqBatched {
         // αδe and w += βδe right away. Later entries of a row add their wᵀe
         // term for the demons whose trace starts between the previous
         // occurrence and this one.
-        self.w_e.fill(0.0);
+        self.w_e.fill(T::zero());
         for idx in 0..self.hist.len() {
             let en = self.hist[idx];
             if en.p < lo {
                 let last = self.last_seen[en.j];
                 let er = row_mut(&mut self.e, en.j, nd);
                 for (x, &f) in er.iter_mut().zip(&self.factor) {
-                    *x = if f == 0.0 { 0.0 } else { *x * f };
+                    *x = if f == T::zero() { T::zero() } else { *x * f };
                 }
                 if last == now {
                     for c in &self.hist[cur..] {
@@ -621,7 +758,7 @@ impl GqBatched {
                             match form {
                                 TraceForm::RhoOnOldTrace => {
                                     for x in er.iter_mut() {
-                                        *x += 1.0;
+                                        *x += T::one();
                                     }
                                 }
                                 TraceForm::RhoOnWholeTrace => add_into(er, &self.inc),
@@ -651,7 +788,7 @@ impl GqBatched {
                         }
                     }
                 } else {
-                    let t_en = en.t as f64;
+                    let t_en = T::cut(en.t - lo);
                     if own {
                         let tr = row_mut(&mut cols.theta, en.j, nd);
                         let steps = s.step.iter().zip(&s.coef).zip(&self.cut_f);
@@ -659,8 +796,7 @@ impl GqBatched {
                         for ((acc, ((w, th), &e)), ((&st, &co), &c)) in
                             self.w_e.iter_mut().zip(rows).zip(steps)
                         {
-                            let keep = u64::from(c <= t_en).wrapping_neg();
-                            *acc += f64::from_bits((*w * e).to_bits() & keep);
+                            *acc += T::keep_if(*w * e, c <= t_en);
                             *th += st * e;
                             *w += co * e;
                         }
@@ -668,8 +804,7 @@ impl GqBatched {
                         for (((acc, &w), &e), &c) in
                             self.w_e.iter_mut().zip(wr.iter()).zip(er).zip(&self.cut_f)
                         {
-                            let keep = u64::from(c <= t_en).wrapping_neg();
-                            *acc += f64::from_bits((w * e).to_bits() & keep);
+                            *acc += T::keep_if(w * e, c <= t_en);
                         }
                     }
                 }
@@ -677,12 +812,11 @@ impl GqBatched {
                 // A repeated row: the term of the demons cut in (p, t].
                 let wr = row(&cols.w, en.j, nd);
                 let er = row(&self.e, en.j, nd);
-                let (p, t_en) = (en.p as f64, en.t as f64);
+                let (p, t_en) = (T::cut(en.p - lo), T::cut(en.t - lo));
                 // Branch-free select (vectorises): the term, or +0.0,
                 // which leaves the sum's bits unchanged.
                 for (((acc, &w), &e), &c) in self.w_e.iter_mut().zip(wr).zip(er).zip(&self.cut_f) {
-                    let keep = u64::from((p < c) & (c <= t_en)).wrapping_neg();
-                    *acc += f64::from_bits((w * e).to_bits() & keep);
+                    *acc += T::keep_if(w * e, (p < c) & (c <= t_en));
                 }
             }
         }
@@ -698,7 +832,7 @@ impl GqBatched {
         // θ −= αγ(1−λ)(wᵀe)φ̄'.
         if !t.terminal {
             for (st, &we) in s.step.iter_mut().zip(&self.w_e) {
-                *st = alpha * gamma * (1.0 - lambda) * we;
+                *st = alpha * gamma * (T::one() - lambda) * we;
             }
             s.correct(cols, t.next_active);
         }

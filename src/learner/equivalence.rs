@@ -19,7 +19,14 @@ const DEMONS: usize = 13;
 
 fn rewards(demons: &DemonSet, gamma: f64, s: &Recorded, i: usize, out: &mut [f64]) {
     let st = s.steps[i];
-    demons.rewards(gamma, &s.phi[st.obs], &s.phi[st.next], st.terminal, out);
+    demons.rewards(
+        st.reward,
+        gamma,
+        &s.phi[st.obs],
+        &s.phi[st.next],
+        st.terminal,
+        out,
+    );
     for (d, r) in out.iter_mut().enumerate() {
         if d % 4 == 3 {
             *r = 0.0;
@@ -233,3 +240,74 @@ fn lockstep_helper_compares_tdc_and_gq_zero() {
     assert_eq!(bits(&gq.secondary(2)), bits(&tdc.secondary(2)));
     let _ = MountainCarDynamics::new();
 }
+
+/// `max |a − b| / max(1, |b|)` over `Q` on the 25×25 grid, all demons.
+fn max_rel_q_diff(a: &dyn OffPolicyLearner, b: &dyn OffPolicyLearner) -> f64 {
+    let mut coder = mountain_car_tile_coder();
+    let mut x = vec![0; coder.num_active()];
+    let (mut qa, mut qb) = (vec![0.0; DEMONS * 3], vec![0.0; DEMONS * 3]);
+    let mut worst = 0.0f64;
+    for ix in 0..25 {
+        for iv in 0..25 {
+            let obs = [
+                -1.2 + 1.8 * ix as f64 / 24.0,
+                -0.07 + 0.14 * iv as f64 / 24.0,
+            ];
+            assert!(coder.active(&obs, &mut x).is_ok());
+            a.q_all(&x, 3, &mut qa);
+            b.q_all(&x, 3, &mut qb);
+            for (&u, &v) in qa.iter().zip(&qb) {
+                worst = worst.max((u - v).abs() / v.abs().max(1.0));
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn f32_batched_learners_stay_close_to_the_f64_reference() {
+    use super::Precision;
+    for stream in streams() {
+        for lambda in [0.0, 0.4, 0.9] {
+            let make = |layout, precision| {
+                GqLambda::new(0.1, 0.01, 0.99, lambda)
+                    .with_layout(layout)
+                    .with_precision(precision)
+            };
+            let mut fast = make(Layout::Batched, Precision::F32);
+            let mut reference = make(Layout::PerDemon, Precision::F64);
+            let mut worst = 0.0f64;
+            lockstep(&mut fast, &mut reference, &stream, 1000, &mut |a, b, _| {
+                worst = worst.max(max_rel_q_diff(a, b));
+            });
+            eprintln!("GQ({lambda}) f32 vs f64: max relative Q difference {worst:.3e}");
+            let tol = if lambda > 0.5 {
+                F32_TOL_LONG_TRACES
+            } else {
+                F32_TOL
+            };
+            assert!(worst < tol, "GQ({lambda}): {worst:e}");
+            assert!(worst > 0.0, "f32 must round somewhere");
+        }
+        let mut fast = Tdc::new(0.1, 0.01, 0.99).with_precision(Precision::F32);
+        let mut reference = Tdc::new(0.1, 0.01, 0.99).with_layout(Layout::PerDemon);
+        let mut worst = 0.0f64;
+        lockstep(&mut fast, &mut reference, &stream, 1000, &mut |a, b, _| {
+            worst = worst.max(max_rel_q_diff(a, b));
+        });
+        eprintln!("TDC f32 vs f64: max relative Q difference {worst:.3e}");
+        assert!(worst < F32_TOL, "TDC: {worst:e}");
+    }
+}
+
+/// Tolerance of the f32 comparison, relative (absolute below |Q| = 1):
+/// measured ≤ 3.9e-6 for TDC and GQ(λ ≤ 0.4) on both streams, so 1e-4
+/// leaves a 25× margin yet fails on any f32 arithmetic bug (a wrong step or
+/// a lost term moves Q by far more).
+const F32_TOL: f64 = 1e-4;
+
+/// The same for λ = 0.9 (measured 2.9e-3 and 5.3e-4): traces of over 100
+/// entries amplify rounding, and once two action values are within
+/// rounding of each other a greedy decision (hence ρ and a cut) can differ,
+/// after which the two trajectories part slowly.
+const F32_TOL_LONG_TRACES: f64 = 1e-2;

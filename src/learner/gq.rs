@@ -2,10 +2,10 @@
 //! hyper-parameters, and the sparse eligibility trace the trace-based
 //! learners of this module share.
 
-use super::batched::GqBatched;
+use super::batched::{each, Fast, GqBatched, GqFast};
 use super::{
-    greedy_policy, validate_common, GreedyTies, Layout, LearnerShape, OffPolicyLearner, StepSizes,
-    TraceForm, Transition,
+    greedy_policy, validate_common, validate_precision, GreedyTies, Layout, LearnerShape,
+    OffPolicyLearner, Precision, StepSizes, TraceForm, Transition,
 };
 use crate::error::Diagnostics;
 use serde::{Deserialize, Serialize};
@@ -96,15 +96,19 @@ use serde::{Deserialize, Serialize};
 /// are the same array and the per-demon code runs. Both perform the same operations on
 /// every weight in the same order, so they agree **bit for bit**. Neither
 /// allocates per step (scratch space is allocated in
-/// [`OffPolicyLearner::init`]).
+/// [`OffPolicyLearner::init`]). `precision = "f32"` ([`Precision::F32`])
+/// runs the batched code on f32 weights: about twice as fast from a few
+/// hundred demons on, close to but not bit-identical with the f64 reference.
 ///
 /// # Configuration
 ///
 /// `type = "gq_lambda"`, fields `alpha`, `beta`, `gamma`, `lambda`, and
 /// optionally `step_sizes` (`"per_active_feature"` | `"per_weight"`),
 /// `ties` (`"uniform"` | `"first"`), `trace_form` (`"rho_on_old_trace"` |
-/// `"rho_on_whole_trace"`) and `layout` (`"batched"` | `"per_demon"`). Unknown fields are rejected; the run-time state is not
-/// serialised, so a config round-trips.
+/// `"rho_on_whole_trace"`), `layout` (`"batched"` | `"per_demon"`) and
+/// `precision` (`"f64"` | `"f32"`, batched only: see [`Precision`]). Unknown
+/// fields are rejected; the run-time state is not serialised, so a config
+/// round-trips.
 ///
 /// # Example
 ///
@@ -165,10 +169,14 @@ pub struct GqLambda {
     /// are identical either way).
     #[serde(default, skip_serializing_if = "Layout::is_batched")]
     pub layout: Layout,
+    /// The weights' floating-point type (default f64; `"f32"` is faster
+    /// and not bit-identical, see [`Precision`]).
+    #[serde(default, skip_serializing_if = "Precision::is_default")]
+    pub precision: Precision,
     #[serde(skip)]
     state: GqState,
     #[serde(skip)]
-    fast: Option<GqBatched>,
+    fast: Option<GqFast>,
 }
 
 /// Run-time state of [`GqLambda`]'s per-demon reference layout (never
@@ -199,6 +207,7 @@ impl GqLambda {
             ties: GreedyTies::default(),
             trace_form: TraceForm::default(),
             layout: Layout::default(),
+            precision: Precision::default(),
             state: GqState::default(),
             fast: None,
         }
@@ -207,6 +216,12 @@ impl GqLambda {
     /// Sets the weight layout (the results do not depend on it).
     pub fn with_layout(mut self, layout: Layout) -> Self {
         self.layout = layout;
+        self
+    }
+
+    /// Sets the weights' precision (`F32` needs the batched layout).
+    pub fn with_precision(mut self, precision: Precision) -> Self {
+        self.precision = precision;
         self
     }
 
@@ -232,7 +247,7 @@ impl GqLambda {
     /// diagnostics).
     pub fn secondary(&self, demon: usize) -> Vec<f64> {
         if let Some(f) = &self.fast {
-            return f.cols.column(&f.cols.w, demon);
+            return each!(f, f => f.cols.column(&f.cols.w, demon));
         }
         let nw = self.num_weights();
         super::demon_block(&self.state.w, nw, demon).to_vec()
@@ -242,7 +257,7 @@ impl GqLambda {
     /// accumulated since its last cut, each counted once).
     pub fn trace_len(&self, demon: usize) -> usize {
         if let Some(f) = &self.fast {
-            return f.trace_len(demon);
+            return each!(f, f => f.trace_len(demon));
         }
         self.state.traces[demon].len()
     }
@@ -251,7 +266,7 @@ impl GqLambda {
     /// diagnostics).
     pub fn trace(&self, demon: usize) -> Vec<f64> {
         if let Some(f) = &self.fast {
-            return f.trace(demon);
+            return each!(f, f => f.trace(demon));
         }
         self.state.traces[demon].values.clone()
     }
@@ -273,6 +288,7 @@ impl OffPolicyLearner for GqLambda {
             Some(self.lambda),
             Some(self.beta),
         );
+        validate_precision(diag, self.precision, self.layout);
     }
 
     fn gamma(&self) -> f64 {
@@ -283,18 +299,20 @@ impl OffPolicyLearner for GqLambda {
         let nw = shape.num_features * shape.num_actions;
         let na = shape.num_actions;
         // With one demon the per-demon code is the batched layout already
-        // (one column), and has less overhead per step.
-        if self.layout == Layout::Batched && shape.num_demons > 1 {
+        // (one column), and has less overhead per step; f32 always takes
+        // the batched code (the reference is f64).
+        let f32 = self.precision == Precision::F32;
+        if self.layout == Layout::Batched && (shape.num_demons > 1 || f32) {
             self.state = GqState {
                 shape: Some(shape),
                 ..GqState::default()
             };
-            self.fast = Some(GqBatched::new(
-                shape.num_features,
-                na,
-                shape.num_demons,
-                shape.num_active,
-            ));
+            let (nf, nd, k) = (shape.num_features, shape.num_demons, shape.num_active);
+            self.fast = Some(if f32 {
+                Fast::F32(GqBatched::new(nf, na, nd, k))
+            } else {
+                Fast::F64(GqBatched::new(nf, na, nd, k))
+            });
             return;
         }
         self.fast = None;
@@ -314,7 +332,7 @@ impl OffPolicyLearner for GqLambda {
 
     fn start_episode(&mut self) {
         if let Some(f) = &mut self.fast {
-            f.start_episode();
+            each!(f, f => f.start_episode());
         }
         for e in &mut self.state.traces {
             e.clear();
@@ -329,7 +347,8 @@ impl OffPolicyLearner for GqLambda {
         let beta = self.step_sizes.per_weight(self.beta, shape.num_active);
         let (gamma, lambda) = (self.gamma, self.lambda);
         if let Some(f) = &mut self.fast {
-            f.update(t, alpha, beta, gamma, lambda, self.ties, self.trace_form);
+            let (ties, form) = (self.ties, self.trace_form);
+            each!(f, f => f.update(t, alpha, beta, gamma, lambda, ties, form));
             return;
         }
         let nf = shape.num_features;
@@ -405,7 +424,7 @@ impl OffPolicyLearner for GqLambda {
 
     fn q_values(&self, demon: usize, active: &[usize], out: &mut [f64]) {
         if let Some(f) = &self.fast {
-            return f.cols.q_values(demon, active, out);
+            return each!(f, f => f.cols.q_values(demon, active, out));
         }
         let nw = self.num_weights();
         let nf = self.state.shape.map_or(0, |s| s.num_features);
@@ -419,33 +438,34 @@ impl OffPolicyLearner for GqLambda {
 
     fn q_all(&self, active: &[usize], num_actions: usize, out: &mut [f64]) {
         match &self.fast {
-            Some(f) => f.cols.q_all(active, out),
+            Some(f) => each!(f, f => f.cols.q_all(active, out)),
             None => super::q_all_by_demon(self, active, num_actions, out),
         }
     }
 
     fn q_members(&self, members: &[usize], active: &[usize], num_actions: usize, out: &mut [f64]) {
         match &self.fast {
-            Some(f) => f.cols.q_members(members, active, out),
+            Some(f) => each!(f, f => f.cols.q_members(members, active, out)),
             None => super::q_members_by_demon(self, members, active, num_actions, out),
         }
     }
 
     fn state_bytes_per_demon(&self) -> usize {
         let nw = self.num_weights();
-        let f = std::mem::size_of::<f64>();
         match &self.fast {
             // θ, w, e per weight, plus the shared `last_seen` (one u64 per
             // weight) and history, split over the demons.
-            Some(b) => 3 * nw * f + (nw * 8 + b.history_bytes()) / b.cols.nd.max(1),
+            Some(b) => each!(b, b => {
+                3 * nw * b.weight_bytes() + (nw * 8 + b.history_bytes()) / b.cols.real.max(1)
+            }),
             // θ, w, e per weight, plus the trace's listed flag and index list.
-            None => 3 * nw * f + nw * (1 + std::mem::size_of::<usize>()),
+            None => 3 * nw * std::mem::size_of::<f64>() + nw * (1 + std::mem::size_of::<usize>()),
         }
     }
 
     fn theta(&self, demon: usize) -> Vec<f64> {
         if let Some(f) = &self.fast {
-            return f.cols.column(&f.cols.theta, demon);
+            return each!(f, f => f.cols.column(&f.cols.theta, demon));
         }
         let nw = self.num_weights();
         super::demon_block(&self.state.theta, nw, demon).to_vec()

@@ -196,6 +196,48 @@ impl Layout {
     }
 }
 
+/// The floating-point type of a batched learner's weights and traces.
+///
+/// [`Precision::F64`] (the default) is bit-identical to the per-demon
+/// reference and to every committed result. [`Precision::F32`] stores θ, w
+/// and e as `f32` and does all per-demon arithmetic in `f32`: half the bytes
+/// per demon and twice the lanes per vector instruction, about 2× the
+/// demon-updates per second from ~256 demons on (`docs/performance.md`), at
+/// the price of rounding (relative differences of order 1e-5 in `Q` after
+/// thousands of steps, tested against the f64 reference; learning curves
+/// are then no longer the f64 ones bit for bit). It needs `layout =
+/// "batched"` and is never chosen silently.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// 64-bit weights (the default).
+    #[default]
+    F64,
+    /// 32-bit weights (batched layout only).
+    F32,
+}
+
+impl Precision {
+    /// Whether this is the default precision (then not serialised, so
+    /// configs and result hashes written before the field existed are
+    /// unchanged).
+    pub fn is_default(&self) -> bool {
+        *self == Precision::F64
+    }
+}
+
+/// Reports `precision = "f32"` with `layout = "per_demon"` (the reference
+/// layout is f64 only).
+pub(crate) fn validate_precision(diag: &mut Diagnostics, precision: Precision, layout: Layout) {
+    if precision == Precision::F32 && layout == Layout::PerDemon {
+        diag.push(
+            "precision",
+            "\"f32\" needs layout = \"batched\" (the per-demon reference is f64 only); \
+             allowed with \"per_demon\": \"f64\"",
+        );
+    }
+}
+
 /// Where the importance-sampling ratio `ρ = π(a|s)/b(a|s)` enters
 /// Greedy-GQ(λ)'s eligibility trace.
 ///

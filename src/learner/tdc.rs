@@ -1,10 +1,10 @@
 //! The control form of TDC (Greedy-GQ without traces).
 
-use super::batched::TdcBatched;
+use super::batched::{each, Fast, TdcBatched, TdcFast};
 use super::gq::action_values;
 use super::{
-    greedy_policy, validate_common, GreedyTies, Layout, LearnerShape, OffPolicyLearner, StepSizes,
-    Transition,
+    greedy_policy, validate_common, validate_precision, GreedyTies, Layout, LearnerShape,
+    OffPolicyLearner, Precision, StepSizes, Transition,
 };
 use crate::error::Diagnostics;
 use serde::{Deserialize, Serialize};
@@ -49,7 +49,8 @@ use serde::{Deserialize, Serialize};
 /// # Configuration
 ///
 /// `type = "tdc"`, fields `alpha`, `beta`, `gamma`, optionally `step_sizes`,
-/// `ties` and `layout` (`"batched"` | `"per_demon"`).
+/// `ties`, `layout` (`"batched"` | `"per_demon"`) and `precision` (`"f64"` |
+/// `"f32"`, batched only: see [`Precision`]).
 ///
 /// # Example
 ///
@@ -97,10 +98,14 @@ pub struct Tdc {
     /// are identical either way).
     #[serde(default, skip_serializing_if = "Layout::is_batched")]
     pub layout: Layout,
+    /// The weights' floating-point type (default f64; `"f32"` is faster
+    /// and not bit-identical, see [`Precision`]).
+    #[serde(default, skip_serializing_if = "Precision::is_default")]
+    pub precision: Precision,
     #[serde(skip)]
     state: TdcState,
     #[serde(skip)]
-    fast: Option<TdcBatched>,
+    fast: Option<TdcFast>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -122,9 +127,16 @@ impl Tdc {
             step_sizes: StepSizes::default(),
             ties: GreedyTies::default(),
             layout: Layout::default(),
+            precision: Precision::default(),
             state: TdcState::default(),
             fast: None,
         }
+    }
+
+    /// Sets the weights' precision (`F32` needs the batched layout).
+    pub fn with_precision(mut self, precision: Precision) -> Self {
+        self.precision = precision;
+        self
     }
 
     /// Sets the weight layout (the results do not depend on it).
@@ -148,7 +160,7 @@ impl Tdc {
     /// The secondary weights `w` of `demon`, action-major.
     pub fn secondary(&self, demon: usize) -> Vec<f64> {
         if let Some(f) = &self.fast {
-            return f.cols.column(&f.cols.w, demon);
+            return each!(f, f => f.cols.column(&f.cols.w, demon));
         }
         let nw = self.num_weights();
         super::demon_block(&self.state.w, nw, demon).to_vec()
@@ -165,6 +177,7 @@ impl Tdc {
 impl OffPolicyLearner for Tdc {
     fn validate(&self, diag: &mut Diagnostics) {
         validate_common(diag, self.alpha, self.gamma, None, Some(self.beta));
+        validate_precision(diag, self.precision, self.layout);
     }
 
     fn gamma(&self) -> f64 {
@@ -173,17 +186,20 @@ impl OffPolicyLearner for Tdc {
 
     fn init(&mut self, shape: LearnerShape) {
         let nw = shape.num_features * shape.num_actions;
-        // With one demon the per-demon code is the batched layout already.
-        if self.layout == Layout::Batched && shape.num_demons > 1 {
+        // With one demon the per-demon code is the batched layout already;
+        // f32 always takes the batched code (the reference is f64).
+        let f32 = self.precision == Precision::F32;
+        if self.layout == Layout::Batched && (shape.num_demons > 1 || f32) {
             self.state = TdcState {
                 shape: Some(shape),
                 ..TdcState::default()
             };
-            self.fast = Some(TdcBatched::new(
-                shape.num_features,
-                shape.num_actions,
-                shape.num_demons,
-            ));
+            let (nf, na, nd) = (shape.num_features, shape.num_actions, shape.num_demons);
+            self.fast = Some(if f32 {
+                Fast::F32(TdcBatched::new(nf, na, nd))
+            } else {
+                Fast::F64(TdcBatched::new(nf, na, nd))
+            });
             return;
         }
         self.fast = None;
@@ -206,7 +222,8 @@ impl OffPolicyLearner for Tdc {
         let beta = self.step_sizes.per_weight(self.beta, shape.num_active);
         let gamma = self.gamma;
         if let Some(f) = &mut self.fast {
-            f.update(t, alpha, beta, gamma, self.ties);
+            let ties = self.ties;
+            each!(f, f => f.update(t, alpha, beta, gamma, ties));
             return;
         }
         let nf = shape.num_features;
@@ -263,7 +280,7 @@ impl OffPolicyLearner for Tdc {
 
     fn q_values(&self, demon: usize, active: &[usize], out: &mut [f64]) {
         if let Some(f) = &self.fast {
-            return f.cols.q_values(demon, active, out);
+            return each!(f, f => f.cols.q_values(demon, active, out));
         }
         let nw = self.num_weights();
         let nf = self.state.shape.map_or(0, |s| s.num_features);
@@ -277,26 +294,30 @@ impl OffPolicyLearner for Tdc {
 
     fn q_all(&self, active: &[usize], num_actions: usize, out: &mut [f64]) {
         match &self.fast {
-            Some(f) => f.cols.q_all(active, out),
+            Some(f) => each!(f, f => f.cols.q_all(active, out)),
             None => super::q_all_by_demon(self, active, num_actions, out),
         }
     }
 
     fn q_members(&self, members: &[usize], active: &[usize], num_actions: usize, out: &mut [f64]) {
         match &self.fast {
-            Some(f) => f.cols.q_members(members, active, out),
+            Some(f) => each!(f, f => f.cols.q_members(members, active, out)),
             None => super::q_members_by_demon(self, members, active, num_actions, out),
         }
     }
 
     fn state_bytes_per_demon(&self) -> usize {
-        // θ and w: two f64 per state-action feature per demon.
-        2 * self.num_weights() * std::mem::size_of::<f64>()
+        // θ and w: two weights per state-action feature per demon.
+        let bytes = match &self.fast {
+            Some(Fast::F32(_)) => std::mem::size_of::<f32>(),
+            _ => std::mem::size_of::<f64>(),
+        };
+        2 * self.num_weights() * bytes
     }
 
     fn theta(&self, demon: usize) -> Vec<f64> {
         if let Some(f) = &self.fast {
-            return f.cols.column(&f.cols.theta, demon);
+            return each!(f, f => f.cols.column(&f.cols.theta, demon));
         }
         let nw = self.num_weights();
         super::demon_block(&self.state.theta, nw, demon).to_vec()
