@@ -311,3 +311,69 @@ const F32_TOL: f64 = 1e-4;
 /// rounding of each other a greedy decision (hence ρ and a cut) can differ,
 /// after which the two trajectories part slowly.
 const F32_TOL_LONG_TRACES: f64 = 1e-2;
+
+#[test]
+fn batched_layout_is_bit_identical_for_every_demon_count() {
+    // Demon counts that exercise every row shape: no padding (2, 5), padded
+    // to whole vectors (20 → 24, 27 → 32), whole register blocks plus a
+    // remainder (24, 40), as TDC and GQ(λ).
+    let stream = Recorded::mountain_car(3000, 500, -0.42, 10);
+    for n in [2, 5, 20, 27, 40] {
+        let demons = DemonSet::new(n);
+        let shape = stream.shape(n);
+        let mut learners: Vec<(Box<dyn OffPolicyLearner>, Box<dyn OffPolicyLearner>)> = vec![
+            (
+                Box::new(GqLambda::new(0.1, 0.01, 0.99, 0.6)),
+                Box::new(GqLambda::new(0.1, 0.01, 0.99, 0.6).with_layout(Layout::PerDemon)),
+            ),
+            (
+                Box::new(Tdc::new(0.1, 0.01, 0.99)),
+                Box::new(Tdc::new(0.1, 0.01, 0.99).with_layout(Layout::PerDemon)),
+            ),
+        ];
+        for (fast, reference) in &mut learners {
+            fast.init(shape);
+            reference.init(shape);
+            fast.start_episode();
+            reference.start_episode();
+            let mut r = vec![0.0; n];
+            for st in &stream.steps {
+                demons.rewards(
+                    st.reward,
+                    0.99,
+                    &stream.phi[st.obs],
+                    &stream.phi[st.next],
+                    st.terminal,
+                    &mut r,
+                );
+                let t = Transition {
+                    active: stream.features(st.obs),
+                    action: st.action,
+                    behaviour_prob: 1.0 / 3.0,
+                    rewards: &r,
+                    next_active: stream.features(st.next),
+                    terminal: st.terminal,
+                };
+                fast.update(&t);
+                reference.update(&t);
+                if st.last {
+                    fast.start_episode();
+                    reference.start_episode();
+                }
+            }
+            for d in 0..n {
+                assert_eq!(
+                    bits(&fast.theta(d)),
+                    bits(&reference.theta(d)),
+                    "{n} demons, demon {d}"
+                );
+            }
+            let x = stream.features(stream.steps[100].obs);
+            let (mut qa, mut qb) = (vec![0.0; 3 * n], vec![0.0; 3 * n]);
+            fast.q_all(x, 3, &mut qa);
+            reference.q_all(x, 3, &mut qb);
+            assert_eq!(bits(&qa), bits(&qb), "{n} demons");
+            assert!(fast.theta(n - 1).iter().any(|&v| v != 0.0));
+        }
+    }
+}
