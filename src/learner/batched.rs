@@ -234,6 +234,39 @@ fn sum_rows<T: Real>(m: &[T], base: usize, active: &[usize], nd: usize, acc: &mu
     }
 }
 
+/// `m[(base + active[k]) · nd + d] −= v[d]` for every `k` and demon `d`
+/// (the same subtractions as one [`sub_into`] per row). Up to 64 demons `v`
+/// is held in registers block by block (+6% at 16 demons); beyond, whole
+/// rows at a time stream better (block by block is 14% slower at 1024).
+#[inline]
+fn sub_rows<T: Real>(m: &mut [T], base: usize, active: &[usize], nd: usize, v: &[T]) {
+    if nd > 4 * BLOCK {
+        for &i in active {
+            sub_into(row_mut(m, base + i, nd), v);
+        }
+        return;
+    }
+    let full = nd - nd % BLOCK;
+    let mut c = 0;
+    while c < full {
+        let mut b = [T::zero(); BLOCK];
+        b.copy_from_slice(&v[c..c + BLOCK]);
+        for &i in active {
+            let start = (base + i) * nd + c;
+            for (x, &y) in m[start..start + BLOCK].iter_mut().zip(&b) {
+                *x -= y;
+            }
+        }
+        c += BLOCK;
+    }
+    if full < nd {
+        for &i in active {
+            let start = (base + i) * nd;
+            sub_into(&mut m[start + full..start + nd], &v[full..nd]);
+        }
+    }
+}
+
 /// Feature-major primary and secondary weights of every demon.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Columns<T> {
@@ -468,9 +501,7 @@ impl<T: Real> Scratch<T> {
             if !any {
                 continue;
             }
-            for &i in next_active {
-                sub_into(row_mut(&mut cols.theta, b * cols.nf + i, nd), &self.coef);
-            }
+            sub_rows(&mut cols.theta, b * cols.nf, next_active, nd, &self.coef);
         }
     }
 }
@@ -547,9 +578,7 @@ impl<T: Real> TdcBatched<T> {
         for (st, &wp) in s.step.iter_mut().zip(&s.w_phi) {
             *st = beta * wp;
         }
-        for &i in t.active {
-            sub_into(row_mut(&mut cols.w, a * nf + i, nd), &s.step);
-        }
+        sub_rows(&mut cols.w, a * nf, t.active, nd, &s.step);
     }
 }
 
@@ -865,8 +894,6 @@ impl<T: Real> GqBatched<T> {
         for (st, &wp) in s.step.iter_mut().zip(&s.w_phi) {
             *st = beta * wp;
         }
-        for &i in t.active {
-            sub_into(row_mut(&mut cols.w, a * nf + i, nd), &s.step);
-        }
+        sub_rows(&mut cols.w, a * nf, t.active, nd, &s.step);
     }
 }

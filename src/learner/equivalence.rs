@@ -316,9 +316,10 @@ const F32_TOL_LONG_TRACES: f64 = 1e-2;
 fn batched_layout_is_bit_identical_for_every_demon_count() {
     // Demon counts that exercise every row shape: no padding (2, 5), padded
     // to whole vectors (20 → 24, 27 → 32), whole register blocks plus a
-    // remainder (24, 40), as TDC and GQ(λ).
+    // remainder (24, 40), beyond the register-blocked range (80), as TDC
+    // and GQ(λ).
     let stream = Recorded::mountain_car(3000, 500, -0.42, 10);
-    for n in [2, 5, 20, 27, 40] {
+    for n in [2, 5, 20, 27, 40, 80] {
         let demons = DemonSet::new(n);
         let shape = stream.shape(n);
         let mut learners: Vec<(Box<dyn OffPolicyLearner>, Box<dyn OffPolicyLearner>)> = vec![
