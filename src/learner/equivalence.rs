@@ -331,6 +331,14 @@ fn batched_layout_is_bit_identical_for_every_demon_count() {
                 Box::new(Tdc::new(0.1, 0.01, 0.99)),
                 Box::new(Tdc::new(0.1, 0.01, 0.99).with_layout(Layout::PerDemon)),
             ),
+            (
+                Box::new(GqLambda::new(0.1, 0.01, 0.99, 0.6).with_ties(GreedyTies::First)),
+                Box::new(
+                    GqLambda::new(0.1, 0.01, 0.99, 0.6)
+                        .with_ties(GreedyTies::First)
+                        .with_layout(Layout::PerDemon),
+                ),
+            ),
         ];
         for (fast, reference) in &mut learners {
             fast.init(shape);
