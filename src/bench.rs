@@ -186,10 +186,12 @@ impl Recorded {
             features.active(obs, &mut x)?;
             active.extend_from_slice(&x);
             let mut p = [0.0; 3];
-            for (i, v) in p.iter_mut().enumerate() {
-                let d = i % space.len().max(1);
-                let u = space.dim(d).normalise(obs[d]);
-                *v = u * u;
+            if !space.is_empty() {
+                for (i, v) in p.iter_mut().enumerate() {
+                    let d = i % space.len();
+                    let u = space.dim(d).normalise(obs[d]);
+                    *v = u * u;
+                }
             }
             phi.push(p);
             Ok::<usize, crate::error::HordeError>(phi.len() - 1)
@@ -630,6 +632,89 @@ fn format_value(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::{check_action, StepOutcome};
+    use crate::error::EnvError;
+    use rand::Rng;
+    use serde::Deserialize;
+
+    /// A corridor of 4 cells: action 1 right, 0 left; reward -2 per step,
+    /// terminal at the right end.
+    #[derive(Clone, Debug, Serialize, Deserialize)]
+    struct Corridor {
+        #[serde(skip)]
+        pos: usize,
+    }
+
+    #[typetag::serde(name = "bench_test_corridor")]
+    impl Environment for Corridor {
+        fn observation_space(&self) -> ObservationSpace {
+            ObservationSpace::new(vec![Dimension::new("pos", 0.0, 4.0)])
+        }
+        fn num_actions(&self) -> usize {
+            2
+        }
+        fn reset(&mut self, _rng: &mut dyn Rng, obs: &mut [f64]) {
+            self.pos = 0;
+            obs[0] = 0.0;
+        }
+        fn step(
+            &mut self,
+            action: usize,
+            _rng: &mut dyn Rng,
+            obs: &mut [f64],
+        ) -> Result<StepOutcome, EnvError> {
+            check_action(action, 2)?;
+            self.pos = if action == 1 {
+                self.pos + 1
+            } else {
+                self.pos.saturating_sub(1)
+            };
+            obs[0] = self.pos as f64;
+            Ok(StepOutcome {
+                reward: -2.0,
+                terminated: self.pos == 4,
+            })
+        }
+    }
+
+    #[test]
+    fn a_stream_recorded_from_any_environment() {
+        let mut env = Corridor { pos: 0 };
+        let mut coder = TileCoder::new(2, vec![4]);
+        let mut diag = Diagnostics::new();
+        coder.bind(&env.observation_space(), &mut diag);
+        assert!(diag.is_empty());
+        let s =
+            Recorded::from_env(&mut env, &mut coder, 400, 6, 3).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((s.num_active, s.num_actions, s.steps.len()), (2, 2, 400));
+        let mut pos = 0.0f64;
+        for (i, st) in s.steps.iter().enumerate() {
+            assert_eq!(st.reward, -2.0);
+            assert!(st.action < 2);
+            assert_eq!(s.features(st.obs).len(), 2);
+            // Φ = (pos / 4)² for each of the three potentials (one dimension).
+            let p = s.phi[st.next];
+            assert!(p.iter().all(|&v| (0.0..=1.0).contains(&v) && v == p[0]));
+            let next = 4.0 * p[0].sqrt();
+            let expect = if st.action == 1 {
+                pos + 1.0
+            } else {
+                (pos - 1.0).max(0.0)
+            };
+            assert!((next - expect).abs() < 1e-12, "step {i}");
+            assert_eq!(st.terminal, next == 4.0);
+            assert!(st.last || !st.terminal);
+            pos = if st.last { 0.0 } else { next };
+        }
+        assert!(
+            s.steps.iter().any(|st| st.last && !st.terminal),
+            "time-outs"
+        );
+        // Through a learner, as the bench replays it.
+        let mut gq = GqLambda::new(0.1, 0.01, 0.9, 0.5);
+        let rate = learner_throughput(&mut gq, &s, 3, Duration::from_millis(5));
+        assert!(rate > 0.0);
+    }
 
     #[test]
     fn recorded_stream_is_real_mountain_car() {

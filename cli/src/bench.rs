@@ -2,11 +2,13 @@
 //!
 //! Measures, on this machine:
 //!
-//! - demon-updates per second of TDC and Greedy-GQ(λ), batched and
-//!   per-demon reference layouts, at 1, 16, 64, 256, 1024 and 4096 demons on
-//!   the paper's Mountain Car features (10 tilings of 10×10, 3 actions),
-//!   replaying uniform-random behaviour on real Mountain Car dynamics
-//!   ([`horde::bench::mountain_car_learner_table`]);
+//! - demon-updates per second of TDC and Greedy-GQ(λ) — batched f64,
+//!   per-demon reference, batched f32 — at 1, 16, 64, 256, 1024 and 4096
+//!   demons on the paper's Mountain Car features (10 tilings of 10×10, 3
+//!   actions), replaying uniform-random behaviour on real Mountain Car
+//!   dynamics ([`horde::bench::mountain_car_learner_table`]), and at 1 to 256
+//!   demons on the Cart-Pole features (10 tilings of 10⁴, 2 actions) on the
+//!   analytic Cart-Pole ([`CART_POLE_DEMON_COUNTS`]);
 //! - bytes of learner state per demon;
 //! - environment steps per second of the Mountain Car plugin (and of every
 //!   other environment plugin given in [`ENVIRONMENTS`] that this binary
