@@ -45,13 +45,25 @@ fn lockstep(
     every: usize,
     check: &mut dyn FnMut(&dyn OffPolicyLearner, &dyn OffPolicyLearner, usize),
 ) {
-    let demons = DemonSet::new(DEMONS);
-    let shape = stream.shape(DEMONS);
+    lockstep_n(a, b, stream, DEMONS, every, check);
+}
+
+/// [`lockstep`] with `n` demons.
+fn lockstep_n(
+    a: &mut dyn OffPolicyLearner,
+    b: &mut dyn OffPolicyLearner,
+    stream: &Recorded,
+    n: usize,
+    every: usize,
+    check: &mut dyn FnMut(&dyn OffPolicyLearner, &dyn OffPolicyLearner, usize),
+) {
+    let demons = DemonSet::new(n);
+    let shape = stream.shape(n);
     a.init(shape);
     b.init(shape);
     a.start_episode();
     b.start_episode();
-    let mut r = vec![0.0; DEMONS];
+    let mut r = vec![0.0; n];
     for i in 0..stream.steps.len() {
         let st = stream.steps[i];
         rewards(&demons, a.gamma(), stream, i, &mut r);
@@ -85,11 +97,32 @@ fn same_q(a: &dyn OffPolicyLearner, b: &dyn OffPolicyLearner, step: usize) {
             "θ, demon {d}, step {step}"
         );
     }
-    let mut coder = mountain_car_tile_coder();
-    let mut x = vec![0; coder.num_active()];
     let (mut qa, mut qb) = (vec![0.0; DEMONS * 3], vec![0.0; DEMONS * 3]);
     let members = [5, 0, 12, 3];
     let (mut ma, mut mb) = (vec![0.0; 12], vec![0.0; 12]);
+    on_grid(&mut |obs, x| {
+        a.q_all(x, 3, &mut qa);
+        b.q_all(x, 3, &mut qb);
+        assert_eq!(bits(&qa), bits(&qb), "q_all at {obs:?}, step {step}");
+        for d in 0..DEMONS {
+            let mut q = [0.0; 3];
+            a.q_values(d, x, &mut q);
+            assert_eq!(bits(&q), bits(&qa[d * 3..d * 3 + 3]));
+        }
+        a.q_members(&members, x, 3, &mut ma);
+        b.q_members(&members, x, 3, &mut mb);
+        assert_eq!(bits(&ma), bits(&mb));
+        for (m, &d) in members.iter().enumerate() {
+            assert_eq!(bits(&ma[m * 3..m * 3 + 3]), bits(&qa[d * 3..d * 3 + 3]));
+        }
+    });
+}
+
+/// Calls `f(observation, active features)` on a 25×25 grid of Mountain Car
+/// states (the paper's tile coder).
+fn on_grid(f: &mut dyn FnMut(&[f64; 2], &[usize])) {
+    let mut coder = mountain_car_tile_coder();
+    let mut x = vec![0; coder.num_active()];
     for ix in 0..25 {
         for iv in 0..25 {
             let obs = [
@@ -97,20 +130,7 @@ fn same_q(a: &dyn OffPolicyLearner, b: &dyn OffPolicyLearner, step: usize) {
                 -0.07 + 0.14 * iv as f64 / 24.0,
             ];
             assert!(coder.active(&obs, &mut x).is_ok());
-            a.q_all(&x, 3, &mut qa);
-            b.q_all(&x, 3, &mut qb);
-            assert_eq!(bits(&qa), bits(&qb), "q_all at {obs:?}, step {step}");
-            for d in 0..DEMONS {
-                let mut q = [0.0; 3];
-                a.q_values(d, &x, &mut q);
-                assert_eq!(bits(&q), bits(&qa[d * 3..d * 3 + 3]));
-            }
-            a.q_members(&members, &x, 3, &mut ma);
-            b.q_members(&members, &x, 3, &mut mb);
-            assert_eq!(bits(&ma), bits(&mb));
-            for (m, &d) in members.iter().enumerate() {
-                assert_eq!(bits(&ma[m * 3..m * 3 + 3]), bits(&qa[d * 3..d * 3 + 3]));
-            }
+            f(&obs, &x);
         }
     }
 }
@@ -243,24 +263,15 @@ fn lockstep_helper_compares_tdc_and_gq_zero() {
 
 /// `max |a − b| / max(1, |b|)` over `Q` on the 25×25 grid, all demons.
 fn max_rel_q_diff(a: &dyn OffPolicyLearner, b: &dyn OffPolicyLearner) -> f64 {
-    let mut coder = mountain_car_tile_coder();
-    let mut x = vec![0; coder.num_active()];
     let (mut qa, mut qb) = (vec![0.0; DEMONS * 3], vec![0.0; DEMONS * 3]);
     let mut worst = 0.0f64;
-    for ix in 0..25 {
-        for iv in 0..25 {
-            let obs = [
-                -1.2 + 1.8 * ix as f64 / 24.0,
-                -0.07 + 0.14 * iv as f64 / 24.0,
-            ];
-            assert!(coder.active(&obs, &mut x).is_ok());
-            a.q_all(&x, 3, &mut qa);
-            b.q_all(&x, 3, &mut qb);
-            for (&u, &v) in qa.iter().zip(&qb) {
-                worst = worst.max((u - v).abs() / v.abs().max(1.0));
-            }
+    on_grid(&mut |_, x| {
+        a.q_all(x, 3, &mut qa);
+        b.q_all(x, 3, &mut qb);
+        for (&u, &v) in qa.iter().zip(&qb) {
+            worst = worst.max((u - v).abs() / v.abs().max(1.0));
         }
-    }
+    });
     worst
 }
 
@@ -320,8 +331,6 @@ fn batched_layout_is_bit_identical_for_every_demon_count() {
     // and GQ(λ).
     let stream = Recorded::mountain_car(3000, 500, -0.42, 10);
     for n in [2, 5, 20, 27, 40, 80] {
-        let demons = DemonSet::new(n);
-        let shape = stream.shape(n);
         let mut learners: Vec<(Box<dyn OffPolicyLearner>, Box<dyn OffPolicyLearner>)> = vec![
             (
                 Box::new(GqLambda::new(0.1, 0.01, 0.99, 0.6)),
@@ -341,35 +350,15 @@ fn batched_layout_is_bit_identical_for_every_demon_count() {
             ),
         ];
         for (fast, reference) in &mut learners {
-            fast.init(shape);
-            reference.init(shape);
-            fast.start_episode();
-            reference.start_episode();
-            let mut r = vec![0.0; n];
-            for st in &stream.steps {
-                demons.rewards(
-                    st.reward,
-                    0.99,
-                    &stream.phi[st.obs],
-                    &stream.phi[st.next],
-                    st.terminal,
-                    &mut r,
-                );
-                let t = Transition {
-                    active: stream.features(st.obs),
-                    action: st.action,
-                    behaviour_prob: 1.0 / 3.0,
-                    rewards: &r,
-                    next_active: stream.features(st.next),
-                    terminal: st.terminal,
-                };
-                fast.update(&t);
-                reference.update(&t);
-                if st.last {
-                    fast.start_episode();
-                    reference.start_episode();
-                }
-            }
+            let steps = stream.steps.len();
+            lockstep_n(
+                fast.as_mut(),
+                reference.as_mut(),
+                &stream,
+                n,
+                steps,
+                &mut |_, _, _| {},
+            );
             for d in 0..n {
                 assert_eq!(
                     bits(&fast.theta(d)),
@@ -382,7 +371,10 @@ fn batched_layout_is_bit_identical_for_every_demon_count() {
             fast.q_all(x, 3, &mut qa);
             reference.q_all(x, 3, &mut qb);
             assert_eq!(bits(&qa), bits(&qb), "{n} demons");
-            assert!(fast.theta(n - 1).iter().any(|&v| v != 0.0));
+            // The last demon with a reward (every fourth one has reward 0,
+            // see `rewards`) has learned something.
+            let last = (0..n).rev().find(|d| d % 4 != 3).unwrap_or(0);
+            assert!(fast.theta(last).iter().any(|&v| v != 0.0));
         }
     }
 }
