@@ -8,49 +8,17 @@
 //! difference exceeding three standard errors (seeded, so reproducible, and
 //! it could fail). Reduced to 12 runs × 40 episodes to keep the test quick.
 
-use horde::config::ExperimentConfig;
-use horde::experiment::{Experiment, RunResult};
+use horde::experiment::Evaluation;
 use horde::results::mean_std;
-use horde_tests::workspace_root;
-
-fn quick(runs: usize, episodes: usize) -> Experiment {
-    let path = workspace_root().join("experiments/cartpole_quick.toml");
-    let mut cfg = ExperimentConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    cfg.protocol.runs = runs;
-    cfg.protocol.episodes = episodes;
-    cfg.build("cartpole_quick.toml")
-        .unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn per_run_mean_steps(exp: &Experiment, results: &[RunResult], policy: &str) -> Vec<f64> {
-    let p = exp.policy_index(policy).expect("policy exists");
-    results
-        .iter()
-        .map(|r| {
-            let v: Vec<f64> = r
-                .evaluations
-                .iter()
-                .filter(|e| e.policy == p)
-                .map(|e| e.steps as f64)
-                .collect();
-            v.iter().sum::<f64>() / v.len() as f64
-        })
-        .collect()
-}
+use horde_tests::{per_run_means, run_all, shipped};
 
 #[test]
 fn angle_shaped_demons_balance_longer_than_the_base_learner() {
     let runs = 12;
-    let exp = quick(runs, 40);
-    let ids: Vec<usize> = (0..runs).collect();
-    let mut results = Vec::new();
-    exp.run_many(&ids, 2, &mut |r| {
-        results.push(r);
-        Ok(())
-    })
-    .unwrap_or_else(|e| panic!("{e}"));
-    results.sort_by_key(|r| r.run);
-    let base = per_run_mean_steps(&exp, &results, "base");
+    let exp = shipped("cartpole_quick.toml", runs, 40);
+    let results = run_all(&exp, runs, 2);
+    let steps = |e: &Evaluation| e.steps as f64;
+    let base = per_run_means(&exp, &results, "base", steps);
     let (mb, sb) = mean_std(&base);
     eprintln!("base: {mb:.1} ± {sb:.1} steps");
     for name in [
@@ -61,7 +29,7 @@ fn angle_shaped_demons_balance_longer_than_the_base_learner() {
         "angle@10000",
         "E1",
     ] {
-        let v = per_run_mean_steps(&exp, &results, name);
+        let v = per_run_means(&exp, &results, name, steps);
         let (m, s) = mean_std(&v);
         let se = (s * s / v.len() as f64 + sb * sb / base.len() as f64).sqrt();
         eprintln!(

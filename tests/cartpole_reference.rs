@@ -34,29 +34,19 @@ struct Row {
 }
 
 fn load() -> Vec<Vec<Row>> {
-    let path = horde_tests::workspace_root().join("tests/fixtures/cartpole_gymnasium.csv");
-    let text = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e} (regenerate with the script)", path.display()));
-    let mut lines = text.lines();
-    assert_eq!(
-        lines.next(),
-        Some("episode,step,integrator,gravity,cart_mass,pole_mass,half_length,force_magnitude,tau,action,x,x_dot,theta,theta_dot,failed")
-    );
     let mut episodes: Vec<Vec<Row>> = Vec::new();
-    for (n, line) in lines.enumerate() {
-        let f: Vec<&str> = line.split(',').collect();
-        assert_eq!(f.len(), 15, "line {}: {line}", n + 2);
+    for (line, f) in horde_tests::fixture_lines("cartpole_gymnasium.csv", "episode,step,integrator,gravity,cart_mass,pole_mass,half_length,force_magnitude,tau,action,x,x_dot,theta,theta_dot,failed") {
         let num = |i: usize| -> f64 {
             f[i].parse()
-                .unwrap_or_else(|e| panic!("line {} column {i}: {e}", n + 2))
+                .unwrap_or_else(|e| panic!("line {line} column {i}: {e}"))
         };
         let row = Row {
             episode: f[0].parse().unwrap(),
             step: f[1].parse().unwrap(),
-            integrator: match f[2] {
+            integrator: match f[2].as_str() {
                 "euler" => "euler".to_string(),
                 "semi-implicit-euler" => "semi_implicit_euler".to_string(),
-                other => panic!("line {}: integrator {other}", n + 2),
+                other => panic!("line {line}: integrator {other}"),
             },
             params: [num(3), num(4), num(5), num(6), num(7), num(8)],
             action: if f[9].is_empty() {
@@ -71,7 +61,7 @@ fn load() -> Vec<Vec<Row>> {
             episodes.push(Vec::new());
         }
         let episode = episodes.last_mut().expect("an episode starts at step 0");
-        assert_eq!(row.step, episode.len(), "line {}: consecutive steps", n + 2);
+        assert_eq!(row.step, episode.len(), "line {line}: consecutive steps");
         episode.push(row);
     }
     episodes

@@ -8,43 +8,15 @@
 use horde::config::ExperimentConfig;
 use horde::experiment::{Experiment, RunResult};
 use horde::results::{mean_std, Summary};
-use horde_tests::workspace_root;
+use horde_tests::{self as support, run_all, shipped, workspace_root};
 
 fn quick(runs: usize, episodes: usize) -> Experiment {
-    let path = workspace_root().join("experiments/mountain_car_quick.toml");
-    let mut cfg = ExperimentConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    cfg.protocol.runs = runs;
-    cfg.protocol.episodes = episodes;
-    cfg.build("mountain_car_quick.toml")
-        .unwrap_or_else(|e| panic!("{e}"))
+    shipped("mountain_car_quick.toml", runs, episodes)
 }
 
-fn run_all(exp: &Experiment, runs: usize, threads: usize) -> Vec<RunResult> {
-    let ids: Vec<usize> = (0..runs).collect();
-    let mut out = Vec::new();
-    exp.run_many(&ids, threads, &mut |r| {
-        out.push(r);
-        Ok(())
-    })
-    .unwrap_or_else(|e| panic!("{e}"));
-    out.sort_by_key(|r| r.run);
-    out
-}
-
+/// Per run, the mean evaluation return of `policy`.
 fn per_run_means(exp: &Experiment, results: &[RunResult], policy: &str) -> Vec<f64> {
-    let p = exp.policy_index(policy).expect("policy exists");
-    results
-        .iter()
-        .map(|r| {
-            let v: Vec<f64> = r
-                .evaluations
-                .iter()
-                .filter(|e| e.policy == p)
-                .map(|e| e.ret)
-                .collect();
-            v.iter().sum::<f64>() / v.len() as f64
-        })
-        .collect()
+    support::per_run_means(exp, results, policy, |e| e.ret)
 }
 
 /// `a` better than `b` by more than `k` standard errors of the difference.

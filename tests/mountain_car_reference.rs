@@ -35,21 +35,14 @@ struct Row {
 }
 
 fn load() -> Vec<Vec<Row>> {
-    let path = horde_tests::workspace_root().join("tests/fixtures/mountain_car_gymnasium.csv");
-    let text = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e} (regenerate with the script)", path.display()));
-    let mut lines = text.lines();
-    assert_eq!(
-        lines.next(),
-        Some("episode,step,action,position,velocity,reward,terminated,goal_position,goal_velocity")
-    );
     let mut episodes: Vec<Vec<Row>> = Vec::new();
-    for (n, line) in lines.enumerate() {
-        let f: Vec<&str> = line.split(',').collect();
-        assert_eq!(f.len(), 9, "line {}: {line}", n + 2);
+    for (line, f) in horde_tests::fixture_lines(
+        "mountain_car_gymnasium.csv",
+        "episode,step,action,position,velocity,reward,terminated,goal_position,goal_velocity",
+    ) {
         let num = |i: usize| -> f64 {
             f[i].parse()
-                .unwrap_or_else(|e| panic!("line {} column {i}: {e}", n + 2))
+                .unwrap_or_else(|e| panic!("line {line} column {i}: {e}"))
         };
         let row = Row {
             episode: f[0].parse().unwrap(),
@@ -58,24 +51,23 @@ fn load() -> Vec<Vec<Row>> {
             position: num(3),
             velocity: num(4),
             reward: num(5),
-            terminated: match f[6] {
+            terminated: match f[6].as_str() {
                 "0" => false,
                 "1" => true,
-                other => panic!("line {}: terminated = {other}", n + 2),
+                other => panic!("line {line}: terminated = {other}"),
             },
             goal_position: num(7),
             goal_velocity: if f[8].is_empty() { None } else { Some(num(8)) },
         };
         if episodes.last().is_none_or(|e| e[0].episode != row.episode) {
-            assert_eq!(row.step, 1, "line {}: episodes start at step 1", n + 2);
+            assert_eq!(row.step, 1, "line {line}: episodes start at step 1");
             episodes.push(Vec::new());
         }
         let episode = episodes.last_mut().unwrap();
         assert_eq!(
             row.step,
             episode.len() + 1,
-            "line {}: steps are consecutive",
-            n + 2
+            "line {line}: steps are consecutive"
         );
         episode.push(row);
     }

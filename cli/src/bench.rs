@@ -87,8 +87,8 @@ pub fn run(json: bool, quick: bool) -> Result<()> {
 pub const CART_POLE_FEATURES: &str = "cart_pole_10x10^4x10";
 
 /// Demon counts of the Cart-Pole rows: its 2 × 146 410 state-action
-/// features take 7 MB of θ, w and e per demon (f64), so 1024 demons would
-/// need 7 GB; the rows stop at 256.
+/// features take 7.6 MB of θ, w and e per batched GQ(λ) demon (f64), so 1024
+/// demons would need 7.8 GB; the rows stop at 256.
 pub const CART_POLE_DEMON_COUNTS: [usize; 4] = [1, 16, 64, 256];
 
 /// Learner rows on the Cart-Pole features, replaying uniform-random

@@ -204,25 +204,14 @@ pub fn build_report(sets: &[ResultSet], out_dir: &Path) -> Result<Report> {
             )?;
         }
         writeln!(w)?;
-        let mut curves = Vec::new();
-        let names = [
-            ("base", inputs.mc(&["base"])),
-            ("d1 (position)", inputs.mc(&["d1"])),
-            ("d2 (height)", inputs.mc(&["d2"])),
-            ("d3 (speed)", inputs.mc(&["d3"])),
-            ("E1 (rank)", inputs.mc_ens("E1", "rank")),
-            ("E2 (rank)", inputs.mc_ens("E2", "rank")),
-        ];
-        for (i, (label, s)) in names.iter().enumerate() {
-            if let Some((_, s)) = s {
-                curves.push(Curve {
-                    label: label.to_string(),
-                    series: s,
-                    style: LineStyle::Band,
-                    colour: i,
-                });
-            }
-        }
+        let curves = band_curves(&[
+            ("base", inputs.mc(&["base"]), 0),
+            ("d1 (position)", inputs.mc(&["d1"]), 1),
+            ("d2 (height)", inputs.mc(&["d2"]), 2),
+            ("d3 (speed)", inputs.mc(&["d3"]), 3),
+            ("E1 (rank)", inputs.mc_ens("E1", "rank"), 4),
+            ("E2 (rank)", inputs.mc_ens("E2", "rank"), 5),
+        ]);
         figure(
             w,
             &mut files,
@@ -324,24 +313,11 @@ pub fn build_report(sets: &[ResultSet], out_dir: &Path) -> Result<Report> {
             },
             "Paper Fig. \"scale effect\": one demon shaped with Φ₂ per scale of C₁ = ⟨20, 40, 60, 80, 100⟩.",
         )?;
-        let mut curves = Vec::new();
-        for (i, (label, s)) in [
-            ("E_C1 (rank)", inputs.mc_ens("E_C1", "rank")),
-            ("E_C2 (rank)", inputs.mc_ens("E_C2", "rank")),
-            ("E2 (rank)", inputs.mc_ens("E2", "rank")),
-        ]
-        .iter()
-        .enumerate()
-        {
-            if let Some((_, s)) = s {
-                curves.push(Curve {
-                    label: label.to_string(),
-                    series: s,
-                    style: LineStyle::Band,
-                    colour: [1, 2, 0][i],
-                });
-            }
-        }
+        let mut curves = band_curves(&[
+            ("E_C1 (rank)", inputs.mc_ens("E_C1", "rank"), 1),
+            ("E_C2 (rank)", inputs.mc_ens("E_C2", "rank"), 2),
+            ("E2 (rank)", inputs.mc_ens("E2", "rank"), 0),
+        ]);
         for (i, (pot, _)) in paper::MC_SHAPINGS.iter().enumerate() {
             for j in 0..2 {
                 if let Some((_, s)) = avg.mc(pot, j) {
@@ -436,25 +412,12 @@ pub fn build_report(sets: &[ResultSet], out_dir: &Path) -> Result<Report> {
             cell(ec),
             p_vs_paper(ec, paper::CP_EC, paper::CP_RUNS)
         )?;
-        let mut curves = Vec::new();
-        for (i, (label, s)) in [
-            ("base", inputs.cp(&["base"])),
-            ("E1_C (rank)", inputs.cp_ens("E1_C", "rank")),
-            ("E2_C (rank)", inputs.cp_ens("E2_C", "rank")),
-            ("E_C (rank)", inputs.cp_ens("E_C", "rank")),
-        ]
-        .iter()
-        .enumerate()
-        {
-            if let Some((_, s)) = s {
-                curves.push(Curve {
-                    label: label.to_string(),
-                    series: s,
-                    style: LineStyle::Band,
-                    colour: i,
-                });
-            }
-        }
+        let mut curves = band_curves(&[
+            ("base", inputs.cp(&["base"]), 0),
+            ("E1_C (rank)", inputs.cp_ens("E1_C", "rank"), 1),
+            ("E2_C (rank)", inputs.cp_ens("E2_C", "rank"), 2),
+            ("E_C (rank)", inputs.cp_ens("E_C", "rank"), 3),
+        ]);
         for (i, (pot, _)) in paper::CP_SHAPINGS.iter().enumerate() {
             if let Some((_, s)) = avg.cp(pot) {
                 curves.push(Curve {
@@ -666,4 +629,24 @@ fn figure(
     }
     files.extend(written);
     Ok(())
+}
+
+/// A figure entry: legend label, the policy found in the results (its name
+/// and mean curve, if present), and its colour index.
+type BandEntry<'a, 'l> = (&'l str, Option<(&'a str, &'a Series)>, usize);
+
+/// One mean-with-band curve per entry whose policy is in the results (a
+/// missing one is left out of the figure).
+fn band_curves<'a>(entries: &[BandEntry<'a, '_>]) -> Vec<Curve<'a>> {
+    entries
+        .iter()
+        .filter_map(|&(label, found, colour)| {
+            found.map(|(_, series)| Curve {
+                label: label.to_string(),
+                series,
+                style: LineStyle::Band,
+                colour,
+            })
+        })
+        .collect()
 }

@@ -7,18 +7,10 @@
 use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
 /// Mean and sample standard deviation (divisor n − 1; 0 for one value, NaN
-/// for none).
+/// for none): [`horde::results::mean_std`], the function `summary.json` is
+/// written with, so the report's tables and the summaries agree bit for bit.
 pub fn mean_sd(values: &[f64]) -> (f64, f64) {
-    let n = values.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN);
-    }
-    let mean = values.iter().sum::<f64>() / n as f64;
-    if n == 1 {
-        return (mean, 0.0);
-    }
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-    (mean, var.sqrt())
+    horde::results::mean_std(values)
 }
 
 /// The result of a two-sided t-test.

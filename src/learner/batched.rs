@@ -135,6 +135,24 @@ pub(crate) type GqFast = Fast<GqBatched<f64>, GqBatched<f32>>;
 /// Batched TDC in either precision.
 pub(crate) type TdcFast = Fast<TdcBatched<f64>, TdcBatched<f32>>;
 
+/// The feature-major weights inside a batched learner.
+pub(crate) trait HasColumns<T: Real> {
+    /// θ and w of every demon.
+    fn cols(&self) -> &Columns<T>;
+}
+
+impl<T: Real> HasColumns<T> for GqBatched<T> {
+    fn cols(&self) -> &Columns<T> {
+        &self.cols
+    }
+}
+
+impl<T: Real> HasColumns<T> for TdcBatched<T> {
+    fn cols(&self) -> &Columns<T> {
+        &self.cols
+    }
+}
+
 /// `each!(fast, f => body)`: `body` with `f` bound to the learner inside
 /// a [`Fast`], whichever precision it has.
 macro_rules! each {
@@ -146,6 +164,43 @@ macro_rules! each {
     };
 }
 pub(crate) use each;
+
+/// The reads both learners make of their weights, whichever the precision
+/// (as f64).
+impl<A: HasColumns<f64>, B: HasColumns<f32>> Fast<A, B> {
+    /// Demon `d`'s θ, action-major.
+    pub(crate) fn theta(&self, d: usize) -> Vec<f64> {
+        each!(self, f => { let c = f.cols(); c.column(&c.theta, d) })
+    }
+
+    /// Demon `d`'s w, action-major.
+    pub(crate) fn secondary(&self, d: usize) -> Vec<f64> {
+        each!(self, f => { let c = f.cols(); c.column(&c.w, d) })
+    }
+
+    /// See [`Columns::q_values`].
+    pub(crate) fn q_values(&self, d: usize, active: &[usize], out: &mut [f64]) {
+        each!(self, f => f.cols().q_values(d, active, out))
+    }
+
+    /// See [`Columns::q_all`].
+    pub(crate) fn q_all(&self, active: &[usize], out: &mut [f64]) {
+        each!(self, f => f.cols().q_all(active, out))
+    }
+
+    /// See [`Columns::q_members`].
+    pub(crate) fn q_members(&self, members: &[usize], active: &[usize], out: &mut [f64]) {
+        each!(self, f => f.cols().q_members(members, active, out))
+    }
+
+    /// Bytes of one weight (8 for f64, 4 for f32).
+    pub(crate) fn weight_bytes(&self) -> usize {
+        match self {
+            Fast::F64(_) => std::mem::size_of::<f64>(),
+            Fast::F32(_) => std::mem::size_of::<f32>(),
+        }
+    }
+}
 
 /// The row length for `real` demons: from one vector's worth of demons on
 /// (64 bytes: 8 f64 or 16 f32), rounded up to a multiple of it, so that
@@ -188,6 +243,14 @@ fn add_into<T: Real>(acc: &mut [T], x: &[T]) {
 fn sub_into<T: Real>(acc: &mut [T], x: &[T]) {
     for (a, &v) in acc.iter_mut().zip(x) {
         *a -= v;
+    }
+}
+
+/// `out[d] = k · x[d]`.
+#[inline(always)]
+fn scale_into<T: Real>(out: &mut [T], k: T, x: &[T]) {
+    for (o, &v) in out.iter_mut().zip(x) {
+        *o = k * v;
     }
 }
 
@@ -555,29 +618,21 @@ impl<T: Real> TdcBatched<T> {
             *dl = T::of(r) + gamma * v - q;
         }
         // θ += αδφ
-        for (st, &dl) in s.step.iter_mut().zip(&s.delta) {
-            *st = alpha * dl;
-        }
+        scale_into(&mut s.step, alpha, &s.delta);
         for &i in t.active {
             add_into(row_mut(&mut cols.theta, a * nf + i, nd), &s.step);
         }
         // θ −= αγ(wᵀφ)φ̄'
         if !t.terminal {
-            for (st, &wp) in s.step.iter_mut().zip(&s.w_phi) {
-                *st = alpha * gamma * wp;
-            }
+            scale_into(&mut s.step, alpha * gamma, &s.w_phi);
             s.correct(cols, t.next_active);
         }
         // w += βδφ; w −= β(wᵀφ)φ
-        for (st, &dl) in s.step.iter_mut().zip(&s.delta) {
-            *st = beta * dl;
-        }
+        scale_into(&mut s.step, beta, &s.delta);
         for &i in t.active {
             add_into(row_mut(&mut cols.w, a * nf + i, nd), &s.step);
         }
-        for (st, &wp) in s.step.iter_mut().zip(&s.w_phi) {
-            *st = beta * wp;
-        }
+        scale_into(&mut s.step, beta, &s.w_phi);
         sub_rows(&mut cols.w, a * nf, t.active, nd, &s.step);
     }
 }
@@ -610,8 +665,6 @@ pub(crate) struct GqBatched<T: Real> {
     cut_f: Vec<T::Cut>,
     /// `min_d cut_d` (the history starts there).
     min_cut: u64,
-    /// `max_d cut_d`.
-    max_cut: u64,
     /// Steps so far (the current step's number once an update starts).
     step: u64,
     /// No step since `start_episode`.
@@ -638,7 +691,6 @@ impl<T: Real> GqBatched<T> {
             cut: vec![0; nd],
             cut_f: vec![T::Cut::default(); nd],
             min_cut: 0,
-            max_cut: 0,
             step: 0,
             fresh: true,
             factor: vec![T::zero(); nd],
@@ -668,11 +720,6 @@ impl<T: Real> GqBatched<T> {
         }
         let c = self.cut[d];
         self.hist.iter().filter(|en| en.p < c && c <= en.t).count()
-    }
-
-    /// Bytes of one weight (8 for f64, 4 for f32).
-    pub(crate) fn weight_bytes(&self) -> usize {
-        std::mem::size_of::<T>()
     }
 
     /// Bytes held by the shared trace history (its capacity).
@@ -755,7 +802,6 @@ impl<T: Real> GqBatched<T> {
             *cf = T::cut(c - lo);
         }
         self.min_cut = lo;
-        self.max_cut = hi;
         // This step's entries.
         for &i in t.active {
             let j = a * nf + i;
@@ -781,12 +827,8 @@ impl<T: Real> GqBatched<T> {
 
         // wᵀφ with the old w.
         sum_rows(&cols.w, a * nf, t.active, nd, &mut s.w_phi);
-        for (st, &dl) in s.step.iter_mut().zip(&s.delta) {
-            *st = alpha * dl;
-        }
-        for (st, &dl) in s.coef.iter_mut().zip(&s.delta) {
-            *st = beta * dl;
-        }
+        scale_into(&mut s.step, alpha, &s.delta);
+        scale_into(&mut s.coef, beta, &s.delta);
 
         // One pass over the window, in history order. At the first entry of
         // each row (`p < lo`, the union): e ← γλρ e (a zero factor cuts),
@@ -884,16 +926,12 @@ impl<T: Real> GqBatched<T> {
 
         // θ −= αγ(1−λ)(wᵀe)φ̄'.
         if !t.terminal {
-            for (st, &we) in s.step.iter_mut().zip(&self.w_e) {
-                *st = alpha * gamma * (T::one() - lambda) * we;
-            }
+            scale_into(&mut s.step, alpha * gamma * (T::one() - lambda), &self.w_e);
             s.correct(cols, t.next_active);
         }
 
         // w −= β(wᵀφ)φ.
-        for (st, &wp) in s.step.iter_mut().zip(&s.w_phi) {
-            *st = beta * wp;
-        }
+        scale_into(&mut s.step, beta, &s.w_phi);
         sub_rows(&mut cols.w, a * nf, t.active, nd, &s.step);
     }
 }

@@ -247,7 +247,7 @@ impl GqLambda {
     /// diagnostics).
     pub fn secondary(&self, demon: usize) -> Vec<f64> {
         if let Some(f) = &self.fast {
-            return each!(f, f => f.cols.column(&f.cols.w, demon));
+            return f.secondary(demon);
         }
         let nw = self.num_weights();
         super::demon_block(&self.state.w, nw, demon).to_vec()
@@ -424,7 +424,7 @@ impl OffPolicyLearner for GqLambda {
 
     fn q_values(&self, demon: usize, active: &[usize], out: &mut [f64]) {
         if let Some(f) = &self.fast {
-            return each!(f, f => f.cols.q_values(demon, active, out));
+            return f.q_values(demon, active, out);
         }
         let nw = self.num_weights();
         let nf = self.state.shape.map_or(0, |s| s.num_features);
@@ -438,14 +438,14 @@ impl OffPolicyLearner for GqLambda {
 
     fn q_all(&self, active: &[usize], num_actions: usize, out: &mut [f64]) {
         match &self.fast {
-            Some(f) => each!(f, f => f.cols.q_all(active, out)),
+            Some(f) => f.q_all(active, out),
             None => super::q_all_by_demon(self, active, num_actions, out),
         }
     }
 
     fn q_members(&self, members: &[usize], active: &[usize], num_actions: usize, out: &mut [f64]) {
         match &self.fast {
-            Some(f) => each!(f, f => f.cols.q_members(members, active, out)),
+            Some(f) => f.q_members(members, active, out),
             None => super::q_members_by_demon(self, members, active, num_actions, out),
         }
     }
@@ -455,9 +455,10 @@ impl OffPolicyLearner for GqLambda {
         match &self.fast {
             // θ, w, e per weight, plus the shared `last_seen` (one u64 per
             // weight) and history, split over the demons.
-            Some(b) => each!(b, b => {
-                3 * nw * b.weight_bytes() + (nw * 8 + b.history_bytes()) / b.cols.real.max(1)
-            }),
+            Some(b) => {
+                let shared = each!(b, b => (nw * 8 + b.history_bytes()) / b.cols.real.max(1));
+                3 * nw * b.weight_bytes() + shared
+            }
             // θ, w, e per weight, plus the trace's listed flag and index list.
             None => 3 * nw * std::mem::size_of::<f64>() + nw * (1 + std::mem::size_of::<usize>()),
         }
@@ -465,7 +466,7 @@ impl OffPolicyLearner for GqLambda {
 
     fn theta(&self, demon: usize) -> Vec<f64> {
         if let Some(f) = &self.fast {
-            return each!(f, f => f.cols.column(&f.cols.theta, demon));
+            return f.theta(demon);
         }
         let nw = self.num_weights();
         super::demon_block(&self.state.theta, nw, demon).to_vec()

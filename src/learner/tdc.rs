@@ -160,7 +160,7 @@ impl Tdc {
     /// The secondary weights `w` of `demon`, action-major.
     pub fn secondary(&self, demon: usize) -> Vec<f64> {
         if let Some(f) = &self.fast {
-            return each!(f, f => f.cols.column(&f.cols.w, demon));
+            return f.secondary(demon);
         }
         let nw = self.num_weights();
         super::demon_block(&self.state.w, nw, demon).to_vec()
@@ -280,7 +280,7 @@ impl OffPolicyLearner for Tdc {
 
     fn q_values(&self, demon: usize, active: &[usize], out: &mut [f64]) {
         if let Some(f) = &self.fast {
-            return each!(f, f => f.cols.q_values(demon, active, out));
+            return f.q_values(demon, active, out);
         }
         let nw = self.num_weights();
         let nf = self.state.shape.map_or(0, |s| s.num_features);
@@ -294,30 +294,30 @@ impl OffPolicyLearner for Tdc {
 
     fn q_all(&self, active: &[usize], num_actions: usize, out: &mut [f64]) {
         match &self.fast {
-            Some(f) => each!(f, f => f.cols.q_all(active, out)),
+            Some(f) => f.q_all(active, out),
             None => super::q_all_by_demon(self, active, num_actions, out),
         }
     }
 
     fn q_members(&self, members: &[usize], active: &[usize], num_actions: usize, out: &mut [f64]) {
         match &self.fast {
-            Some(f) => each!(f, f => f.cols.q_members(members, active, out)),
+            Some(f) => f.q_members(members, active, out),
             None => super::q_members_by_demon(self, members, active, num_actions, out),
         }
     }
 
     fn state_bytes_per_demon(&self) -> usize {
         // θ and w: two weights per state-action feature per demon.
-        let bytes = match &self.fast {
-            Some(Fast::F32(_)) => std::mem::size_of::<f32>(),
-            _ => std::mem::size_of::<f64>(),
-        };
+        let bytes = self
+            .fast
+            .as_ref()
+            .map_or(std::mem::size_of::<f64>(), |f| f.weight_bytes());
         2 * self.num_weights() * bytes
     }
 
     fn theta(&self, demon: usize) -> Vec<f64> {
         if let Some(f) = &self.fast {
-            return each!(f, f => f.cols.column(&f.cols.theta, demon));
+            return f.theta(demon);
         }
         let nw = self.num_weights();
         super::demon_block(&self.state.theta, nw, demon).to_vec()
