@@ -70,10 +70,11 @@ use serde::{Deserialize, Serialize};
 /// ## Step sizes
 ///
 /// The per-weight steps are `step_sizes.per_weight(α, num_active)` and
-/// likewise for β. The default [`StepSizes::PerActiveFeature`] divides the
-/// configured α and β by the number of active features (RLPark's convention,
-/// under which the paper's `α = 0.1, β = 0.0001` are meant); set
-/// `step_sizes = "per_weight"` for the other reading.
+/// `step_sizes.secondary_per_weight(β, num_active)`. The default
+/// [`StepSizes::PerActiveFeature`] divides the configured α and β by the
+/// number of active features (RLPark's convention, under which the paper's
+/// `α = 0.1, β = 0.0001` are meant); set `step_sizes = "per_weight"` for the
+/// other reading, or `"beta_per_weight"` to divide α only.
 ///
 /// ## Episodes
 ///
@@ -231,7 +232,9 @@ impl GqLambda {
     pub(crate) fn params(&self, shape: LearnerShape) -> Params {
         Params {
             alpha: self.step_sizes.per_weight(self.alpha, shape.num_active),
-            beta: self.step_sizes.per_weight(self.beta, shape.num_active),
+            beta: self
+                .step_sizes
+                .secondary_per_weight(self.beta, shape.num_active),
             gamma: self.gamma,
             lambda: self.lambda,
             ties: self.ties,
@@ -853,6 +856,24 @@ pub(crate) mod tests {
         let mut ok = Diagnostics::new();
         GqLambda::new(0.1, 0.0001, 0.99, 0.4).validate(&mut ok);
         assert!(ok.is_empty());
+    }
+
+    #[test]
+    fn step_size_readings_divide_what_they_say() {
+        let shape = shape(100, 10, 1);
+        let spec = |s| GqLambda::new(0.1, 0.0001, 0.99, 0.4).with_step_sizes(s);
+        let p = spec(StepSizes::PerActiveFeature).params(shape);
+        assert_eq!((p.alpha, p.beta), (0.1 / 10.0, 0.0001 / 10.0));
+        let p = spec(StepSizes::PerWeight).params(shape);
+        assert_eq!((p.alpha, p.beta), (0.1, 0.0001));
+        let p = spec(StepSizes::BetaPerWeight).params(shape);
+        assert_eq!((p.alpha, p.beta), (0.1 / 10.0, 0.0001));
+        let p = crate::learner::Tdc::new(0.1, 0.0001, 0.99)
+            .with_step_sizes(StepSizes::BetaPerWeight)
+            .params(shape);
+        assert_eq!((p.alpha, p.beta), (0.1 / 10.0, 0.0001));
+        let text = r#"{"type":"gq_lambda","alpha":0.1,"beta":0.1,"gamma":0.9,"lambda":0,"step_sizes":"beta_per_weight"}"#;
+        assert!(serde_json::from_str::<Box<dyn LearnerSpec>>(text).is_ok());
     }
 
     #[test]

@@ -583,14 +583,31 @@ pub enum StepSizes {
     PerActiveFeature,
     /// Per-weight step = configured.
     PerWeight,
+    /// α per active feature, β per weight: the primary step divided by
+    /// `num_active`, the secondary step as configured (an ablation of the
+    /// RLPark reading, which divides both; the paper states neither).
+    BetaPerWeight,
 }
 
 impl StepSizes {
-    /// The per-weight step for a configured step `value`.
+    /// The per-weight step for a configured step `value` of the primary
+    /// weights (α).
     pub fn per_weight(self, value: f64, num_active: usize) -> f64 {
         match self {
-            StepSizes::PerActiveFeature => value / num_active.max(1) as f64,
+            StepSizes::PerActiveFeature | StepSizes::BetaPerWeight => {
+                value / num_active.max(1) as f64
+            }
             StepSizes::PerWeight => value,
+        }
+    }
+
+    /// The per-weight step for a configured step `value` of the secondary
+    /// weights (β): as [`per_weight`](Self::per_weight), except that
+    /// [`StepSizes::BetaPerWeight`] leaves it undivided.
+    pub fn secondary_per_weight(self, value: f64, num_active: usize) -> f64 {
+        match self {
+            StepSizes::BetaPerWeight => value,
+            other => other.per_weight(value, num_active),
         }
     }
 }

@@ -150,7 +150,9 @@ impl Tdc {
     pub(crate) fn params(&self, shape: LearnerShape) -> Params {
         Params {
             alpha: self.step_sizes.per_weight(self.alpha, shape.num_active),
-            beta: self.step_sizes.per_weight(self.beta, shape.num_active),
+            beta: self
+                .step_sizes
+                .secondary_per_weight(self.beta, shape.num_active),
             gamma: self.gamma,
             lambda: 0.0,
             ties: self.ties,
