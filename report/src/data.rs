@@ -161,6 +161,26 @@ impl Series {
     }
 }
 
+/// Reads `dir/curves.csv`, or, when the folder has none, `dir/curves.csv.gz`
+/// (how a large committed folder is stored; gzip of the same bytes).
+/// Returns the path read and its rows.
+fn read_curves_of(dir: &Path) -> Result<(PathBuf, Vec<horde::results::CurveRow>)> {
+    let plain = dir.join("curves.csv");
+    let gz = dir.join("curves.csv.gz");
+    if plain.exists() || !gz.exists() {
+        let rows =
+            read_curves(&plain).with_context(|| format!("cannot read {}", plain.display()))?;
+        return Ok((plain, rows));
+    }
+    let file = std::fs::File::open(&gz).with_context(|| format!("cannot read {}", gz.display()))?;
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(file), &mut bytes)
+        .with_context(|| format!("{} is not a readable gzip file", gz.display()))?;
+    let rows = horde::results::parse_curves(&bytes, &gz.display().to_string())
+        .with_context(|| format!("cannot read {}", gz.display()))?;
+    Ok((gz, rows))
+}
+
 /// One policy's rows as read: run → (episode, value, diverged).
 type RunRows = BTreeMap<usize, Vec<(usize, f64, bool)>>;
 
@@ -196,7 +216,8 @@ pub struct ResultSet {
 }
 
 impl ResultSet {
-    /// Reads `dir/curves.csv` (once) and `dir/config.toml` (and
+    /// Reads `dir/curves.csv` (once; `dir/curves.csv.gz` if the folder has
+    /// no `curves.csv`) and `dir/config.toml` (and
     /// `dir/summary.json`, `dir/meta.json` if present). Only complete runs
     /// (every evaluation of every policy) are kept, as when a folder is
     /// resumed. The values are the task's measure: see [`MeasureSource`] for
@@ -230,9 +251,7 @@ impl ResultSet {
         };
         let protocol = (proto("episodes"), proto("evaluate_every"), proto("runs"));
         let (measure, measure_source) = find_measure(dir, &config_text, &config_path);
-        let curves_path = dir.join("curves.csv");
-        let rows = read_curves(&curves_path)
-            .with_context(|| format!("cannot read {}", curves_path.display()))?;
+        let (curves_path, rows) = read_curves_of(dir)?;
         // policy index → run → (episode, value, diverged)
         let mut policies: Vec<String> = Vec::new();
         let mut index: HashMap<String, usize> = HashMap::new();
