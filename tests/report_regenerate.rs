@@ -1,11 +1,34 @@
 //! The committed report regenerates, byte for byte, from the committed result
-//! CSVs (`results/paper/`): `horde report results/paper/mountain_car
-//! results/paper/cartpole results/paper/mountain_car_tuning --out results/paper/report.md`.
+//! CSVs (`results/paper/`): `horde report` over [`FOLDERS`] (the command is
+//! in docs/reproduction.md and at the end of scripts/robustness).
 
 use horde_report::data::ResultSet;
 use horde_tests::workspace_root;
 
-const FOLDERS: [&str; 3] = ["mountain_car", "cartpole", "mountain_car_tuning"];
+/// The folders of the committed report: the paper suite, the tuning sweep,
+/// and the robustness folders (scale sensitivity, full-scale ablations).
+const FOLDERS: [&str; 20] = [
+    "mountain_car",
+    "cartpole",
+    "mountain_car_tuning",
+    "mountain_car_sensitivity",
+    "ablations/offsets_asymmetric",
+    "ablations/beta_per_weight",
+    "ablations/cartpole_terminal_potential_evaluate",
+    "ablations/cartpole_trace_form",
+    "ablations/cartpole_unclamped",
+    "cartpole_rapier",
+    "ablations/cartpole_force_5",
+    "ablations/cartpole_force_20",
+    "ablations/cartpole_tau_0_01",
+    "ablations/cartpole_tau_0_04",
+    "ablations/cartpole_start_noise",
+    "ablations/cartpole_failure_10",
+    "ablations/cartpole_failure_100",
+    "ablations/cartpole_semi_implicit",
+    "ablations/cartpole_velocity_tiles_1_5",
+    "ablations/cartpole_velocity_tiles_6",
+];
 
 #[test]
 fn the_committed_report_regenerates_from_the_committed_csvs() {
@@ -21,7 +44,7 @@ fn the_committed_report_regenerates_from_the_committed_csvs() {
     let sets: Vec<ResultSet> = FOLDERS
         .iter()
         .map(|f| root.join(f))
-        .filter(|d| d.join("curves.csv").exists())
+        .filter(|d| d.join("curves.csv").exists() || d.join("curves.csv.gz").exists())
         .map(|d| ResultSet::load(&d).unwrap())
         .collect();
     assert!(
@@ -93,4 +116,43 @@ fn a_report_of_a_small_folder_has_every_section() {
     let again = horde_report::paper_report(&sets, &dir).unwrap();
     assert_eq!(&again.markdown, md);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_sensitivity_config_holds_every_combination_the_tuning_sweep_cannot_tell_apart() {
+    use horde_report::robustness::{tuned_demon, tuned_ensemble, tuned_sets};
+    let root = workspace_root();
+    let tuning = ResultSet::load(&root.join("results/paper/mountain_car_tuning")).unwrap();
+    let sets = tuned_sets(&tuning);
+    assert_eq!(sets.len(), 3);
+    // the picks are the scales of the paper configs
+    let picks: Vec<f64> = sets.iter().map(|s| s.pick).collect();
+    assert_eq!(picks, vec![30.0, 20.0, 50.0]);
+    let path = root.join("experiments/paper/mountain_car_sensitivity.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let cfg = horde::config::ExperimentConfig::from_toml_str(&text, "sensitivity").unwrap();
+    let exp = horde::experiment::Experiment::from_config(cfg, "sensitivity").unwrap();
+    let names: std::collections::BTreeSet<String> =
+        exp.policies().iter().map(|p| p.0.clone()).collect();
+    let scales = |i: usize| sets[i].scales.iter().map(|s| s.0).collect::<Vec<f64>>();
+    let mut expected = std::collections::BTreeSet::new();
+    expected.insert("base".to_string());
+    for i in 0..3 {
+        for c in scales(i) {
+            expected.insert(tuned_demon(&sets, i, c));
+        }
+    }
+    for rule in ["rank", "majority"] {
+        for a in scales(0) {
+            for b in scales(1) {
+                expected.insert(tuned_ensemble(&sets, &[a, b], rule));
+                for c in scales(2) {
+                    expected.insert(tuned_ensemble(&sets, &[a, b, c], rule));
+                }
+            }
+        }
+    }
+    // exactly the combinations: none missing, none extra
+    assert_eq!(names, expected);
+    assert_eq!(names.len(), 1 + 12 + 2 * (16 + 64));
 }

@@ -218,6 +218,14 @@ pub struct Inputs<'a> {
     pub cp: Vec<&'a ResultSet>,
     /// Tuning sweeps.
     pub tuning: Vec<&'a ResultSet>,
+    /// The scale-sensitivity folder ([`paper::SENSITIVITY`]), when a main
+    /// Mountain Car folder is given too (alone, it is a Mountain Car
+    /// experiment like any other).
+    pub sensitivity: Vec<&'a ResultSet>,
+    /// Ablations ([`paper::is_ablation`]) given together with a main folder
+    /// of their environment: their claims are tested on their own and set
+    /// beside the main folder's (alone, an ablation is the experiment).
+    pub ablations: Vec<&'a ResultSet>,
     /// Anything else.
     pub other: Vec<&'a ResultSet>,
 }
@@ -229,11 +237,24 @@ impl<'a> Inputs<'a> {
             mc: vec![],
             cp: vec![],
             tuning: vec![],
+            sensitivity: vec![],
+            ablations: vec![],
             other: vec![],
+        };
+        let secondary = |s: &ResultSet| s.name == paper::SENSITIVITY || paper::is_ablation(&s.name);
+        let has_primary = |env: &str| {
+            sets.iter()
+                .any(|s| s.env_type == env && !s.is_tuning() && !secondary(s))
         };
         for s in sets {
             if s.is_tuning() {
                 me.tuning.push(s);
+            } else if secondary(s) && has_primary(&s.env_type) {
+                if s.name == paper::SENSITIVITY {
+                    me.sensitivity.push(s);
+                } else {
+                    me.ablations.push(s);
+                }
             } else if s.env_type == "mountain_car" {
                 me.mc.push(s);
             } else if s.env_type == "cart_pole" {
@@ -242,6 +263,14 @@ impl<'a> Inputs<'a> {
                 me.other.push(s);
             }
         }
+        me
+    }
+
+    /// The inputs of one folder alone (an ablation's own claims).
+    pub fn only(set: &'a ResultSet) -> Self {
+        let mut me = Inputs::new(std::slice::from_ref(set));
+        // a sensitivity folder alone is a Mountain Car experiment already
+        me.sensitivity.clear();
         me
     }
 

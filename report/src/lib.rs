@@ -58,6 +58,7 @@ pub mod diagnostics;
 pub mod figures;
 pub mod paper;
 pub mod plot;
+pub mod robustness;
 pub mod stats;
 
 mod generic;

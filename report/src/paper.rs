@@ -104,8 +104,21 @@ pub fn grid_name(potential: &str, scale: f64) -> String {
 /// `experiments/paper/` (the suite `horde reproduce` runs, its parts, its
 /// ablations) and the committed seed-2016 tuning rerun
 /// (`results/paper/ablations/tuning_seed2016`).
-pub const EXPERIMENTS: [&str; 18] = [
+pub const EXPERIMENTS: [&str; 31] = [
     "mountain_car",
+    "mountain_car_sensitivity",
+    "ablation_offsets_asymmetric",
+    "ablation_beta_per_weight",
+    "ablation_cartpole_force_5",
+    "ablation_cartpole_force_20",
+    "ablation_cartpole_tau_0_01",
+    "ablation_cartpole_tau_0_04",
+    "ablation_cartpole_start_noise",
+    "ablation_cartpole_failure_10",
+    "ablation_cartpole_failure_100",
+    "ablation_cartpole_semi_implicit",
+    "ablation_cartpole_velocity_tiles_1_5",
+    "ablation_cartpole_velocity_tiles_6",
     "mountain_car_heuristic",
     "mountain_car_scale",
     "mountain_car_suite",
@@ -124,6 +137,19 @@ pub const EXPERIMENTS: [&str; 18] = [
     "ablation_ties_first",
     "ablation_trace_form",
 ];
+
+/// The config name of the scale-sensitivity experiment
+/// (`experiments/paper/mountain_car_sensitivity.toml`): the tuned demons at
+/// every scale the tuning sweep cannot tell from its pick.
+pub const SENSITIVITY: &str = "mountain_car_sensitivity";
+
+/// Whether the config called `name` is an ablation of one of the paper's
+/// experiments (`ablation_*`, and the rapier2d Cart-Pole backend): given
+/// with the experiment's own folder, the report tests its claims on it and
+/// shows which verdicts it flips.
+pub fn is_ablation(name: &str) -> bool {
+    name.starts_with("ablation_") || name == "cartpole_rapier"
+}
 
 /// Whether a results folder whose config is called `name` is one of the
 /// paper's experiments ([`EXPERIMENTS`]): `horde report` then writes the

@@ -5,6 +5,7 @@ use crate::claims::{all_claims, best_worst, fmt1, fmt_p, pm, Averages, Inputs, N
 use crate::data::{ResultSet, Series};
 use crate::figures::{self, Curve, Figure, LineStyle};
 use crate::paper::{self, Published};
+use crate::robustness::{self, AblationColumn, PickRow, TunedSet};
 use crate::stats::{ci_half_width, mean_sd, welch, welch_summary};
 use crate::table::{self, PolicyFormat};
 use crate::{Report, ReportKind};
@@ -49,6 +50,7 @@ pub fn paper_report(sets: &[ResultSet], out_dir: &Path) -> Result<Report> {
     let inputs = Inputs::new(sets);
     let avg = Averages::new(&inputs);
     let claims = all_claims(&inputs, &avg);
+    let robust = Robustness::new(&inputs, sets);
     let fig_dir = out_dir.join("figures");
     let notes = Vec::new();
     let mut md = String::new();
@@ -86,13 +88,27 @@ pub fn paper_report(sets: &[ResultSet], out_dir: &Path) -> Result<Report> {
         count(Verdict::NotReproduced),
         count(Verdict::NotRun)
     )?;
-    writeln!(
-        w,
-        "| # | the paper says | ours (mean ± sd over runs) | test | Welch p | paired p | reproduced |"
-    )?;
-    writeln!(w, "|---|---|---|---|---|---|---|")?;
-    for c in &claims {
+    if robust.any() {
         writeln!(
+            w,
+            "The last two columns say what decides each verdict (section \"What decides each verdict\" below): \
+             whether it holds for every combination of the scales the tuning sweep cannot tell from its picks, \
+             and which full-scale ablations of the unstated choices flip it.\n"
+        )?;
+        writeln!(
+            w,
+            "| # | the paper says | ours (mean ± sd over runs) | test | Welch p | paired p | reproduced | robust to the picks | flipped by |"
+        )?;
+        writeln!(w, "|---|---|---|---|---|---|---|---|---|")?;
+    } else {
+        writeln!(
+            w,
+            "| # | the paper says | ours (mean ± sd over runs) | test | Welch p | paired p | reproduced |"
+        )?;
+        writeln!(w, "|---|---|---|---|---|---|---|")?;
+    }
+    for c in &claims {
+        write!(
             w,
             "| {} | {} | {} | {} | {} | {} | {} |",
             c.id,
@@ -103,6 +119,15 @@ pub fn paper_report(sets: &[ResultSet], out_dir: &Path) -> Result<Report> {
             c.paired.map(|t| fmt_p(t.p)).unwrap_or_else(|| "–".into()),
             c.verdict.cell()
         )?;
+        if robust.any() {
+            write!(
+                w,
+                " {} | {} |",
+                robust.pick_cell(&c.id),
+                robust.flips_cell(&c.id, c.verdict)
+            )?;
+        }
+        writeln!(w)?;
     }
     writeln!(w)?;
 
@@ -470,9 +495,20 @@ pub fn paper_report(sets: &[ResultSet], out_dir: &Path) -> Result<Report> {
         writeln!(w)?;
     }
 
+    // --- robustness
+    if robust.any() {
+        robust.section(w, &claims, sets)?;
+    }
+
     // --- every policy
     writeln!(w, "## Every policy\n")?;
-    for s in sets {
+    if robust.any() {
+        writeln!(
+            w,
+            "Of the main folders and the tuning sweep; the scale-sensitivity and ablation folders are summarised above.\n"
+        )?;
+    }
+    for s in sets.iter().filter(|s| !robust.is_secondary(s)) {
         writeln!(w, "### `{}` ({})\n", s.name, s.measure.label)?;
         table::policies_table(
             w,
@@ -573,4 +609,340 @@ fn band_curves<'a>(entries: &[BandEntry<'a, '_>]) -> Vec<Curve<'a>> {
             })
         })
         .collect()
+}
+
+/// What the robustness folders (scale sensitivity, ablations) say about the
+/// claims; empty when the report is given none.
+struct Robustness<'a> {
+    tuned: Vec<TunedSet>,
+    picks: Vec<PickRow>,
+    ablations: Vec<AblationColumn>,
+    secondary: Vec<&'a ResultSet>,
+    /// The main Mountain Car and Cart-Pole folders (the defaults).
+    mc: Option<&'a ResultSet>,
+    cp: Option<&'a ResultSet>,
+    sensitivity: Option<&'a ResultSet>,
+}
+
+impl<'a> Robustness<'a> {
+    fn new(inputs: &Inputs<'a>, sets: &'a [ResultSet]) -> Self {
+        let tuned = inputs
+            .tuning
+            .first()
+            .map(|t| robustness::tuned_sets(t))
+            .unwrap_or_default();
+        let picks = match (inputs.mc.first(), inputs.sensitivity.first()) {
+            (Some(main), Some(sens)) if !tuned.is_empty() => {
+                robustness::pick_sensitivity(main, sens, &tuned)
+            }
+            _ => Vec::new(),
+        };
+        let ablations = robustness::ablation_verdicts(inputs, sets);
+        let mut secondary: Vec<&ResultSet> = inputs.sensitivity.clone();
+        secondary.extend(inputs.ablations.iter().copied());
+        Robustness {
+            tuned,
+            picks,
+            ablations,
+            secondary,
+            mc: inputs.mc.first().copied(),
+            cp: inputs.cp.first().copied(),
+            sensitivity: inputs.sensitivity.first().copied(),
+        }
+    }
+
+    fn any(&self) -> bool {
+        !self.secondary.is_empty()
+    }
+
+    fn is_secondary(&self, s: &ResultSet) -> bool {
+        self.secondary.iter().any(|x| std::ptr::eq(*x, s))
+    }
+
+    fn pick_cell(&self, id: &str) -> String {
+        if robustness::TUNED_CLAIMS.iter().all(|(c, _)| *c != id) {
+            return "no tuned demon".into();
+        }
+        match self.picks.iter().find(|r| r.id == id) {
+            Some(r) => r.cell(),
+            None => "not run".into(),
+        }
+    }
+
+    fn flips_cell(&self, id: &str, default: Verdict) -> String {
+        let env = if id.starts_with("CP-") || matches!(id, "V-5" | "V-6" | "V-7") {
+            "cart_pole"
+        } else {
+            "mountain_car"
+        };
+        let tested = self
+            .ablations
+            .iter()
+            .filter(|a| a.comparable && self.env_of(a) == env)
+            .count();
+        if tested == 0 {
+            return "–".into();
+        }
+        let f = robustness::flipped_by(&self.ablations, id, default);
+        if f.is_empty() {
+            format!("none of {tested}")
+        } else {
+            f.iter()
+                .map(|l| format!("`{l}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    }
+
+    fn env_of(&self, a: &AblationColumn) -> &str {
+        self.secondary
+            .iter()
+            .find(|s| s.name.strip_prefix("ablation_").unwrap_or(&s.name) == a.label)
+            .map(|s| s.env_type.as_str())
+            .unwrap_or("")
+    }
+
+    fn section(
+        &self,
+        w: &mut String,
+        claims: &[crate::claims::Claim],
+        sets: &[ResultSet],
+    ) -> Result<()> {
+        writeln!(w, "## What decides each verdict\n")?;
+        // --- the picks
+        if !self.tuned.is_empty() {
+            writeln!(w, "### The tuned scales\n")?;
+            writeln!(
+                w,
+                "The tuning sweep picks one scale per potential, but cannot tell every other scale from its pick. \
+                 The rule: a scale is indistinguishable from the pick when Welch's two-sided test of the per-run mean \
+                 returns over the sweep's runs gives p > {} against it (the test the claims use).\n",
+                crate::claims::ALPHA
+            )?;
+            writeln!(
+                w,
+                "| potential | pick | scales indistinguishable from it (Welch p vs the pick) |"
+            )?;
+            writeln!(w, "|---|---|---|")?;
+            for t in &self.tuned {
+                let list: Vec<String> = t
+                    .scales
+                    .iter()
+                    .filter(|(c, _)| *c != t.pick)
+                    .map(|(c, p)| format!("{c} (p = {})", fmt_p(*p)))
+                    .collect();
+                writeln!(w, "| {} | {} | {} |", t.potential, t.pick, list.join(", "))?;
+            }
+            writeln!(w)?;
+        }
+        if let Some(sens) = self.sensitivity {
+            let n: usize = self.tuned.iter().map(|t| t.scales.len()).product();
+            writeln!(
+                w,
+                "Every claim with a tuned demon, tested again for every combination of those scales ({} combinations; \
+                 `{}`: the demons and the ensembles E₁, E₂ of every combination in one Horde per run, {} complete runs, \
+                 the same seed and so the same behaviour streams as `mountain_car`, from which E_C1 and E_C2 are taken). \
+                 A claim is counted once per distinct combination of the scales it involves (MC-1a only the position \
+                 scale, MC-2 and V-1 position and height, the others all three). *Robust*: every combination gives \
+                 the verdict of the picks.\n",
+                n,
+                sens.name,
+                sens.complete_runs.len()
+            )?;
+            writeln!(
+                w,
+                "| # | verdict at the picks | over the combinations | combinations that flip it |"
+            )?;
+            writeln!(w, "|---|---|---|---|")?;
+            for r in &self.picks {
+                let flips = if r.flips.is_empty() {
+                    "–".to_string()
+                } else if r.flips.len() <= 6 {
+                    r.flips.join("; ")
+                } else {
+                    format!("{}; … ({} in all)", r.flips[..6].join("; "), r.flips.len())
+                };
+                writeln!(
+                    w,
+                    "| {} | {} | {} | {} |",
+                    r.id,
+                    r.at_pick.cell(),
+                    r.cell(),
+                    flips
+                )?;
+            }
+            writeln!(w)?;
+        }
+        // --- the choices
+        if !self.ablations.is_empty() {
+            writeln!(w, "### The unstated choices\n")?;
+            writeln!(
+                w,
+                "Each ablation changes one setting of a paper experiment and is run at the experiment's own scale \
+                 (same seed: the same behaviour streams, so its comparisons with the default are paired). Its claims \
+                 are tested on its own folder; a verdict that differs from the default's is **bold**. Ablations at a \
+                 smaller scale than their default are listed but not counted as flips (the tests' power differs).\n"
+            )?;
+            for (env, default) in [("mountain_car", self.mc), ("cart_pole", self.cp)] {
+                let Some(default) = default else { continue };
+                let cols: Vec<&AblationColumn> = self
+                    .ablations
+                    .iter()
+                    .filter(|a| self.env_of(a) == env)
+                    .collect();
+                if cols.is_empty() {
+                    continue;
+                }
+                self.choice_table(w, env, default, &cols, claims, sets)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn choice_table(
+        &self,
+        w: &mut String,
+        env: &str,
+        default: &ResultSet,
+        cols: &[&AblationColumn],
+        claims: &[crate::claims::Claim],
+        sets: &[ResultSet],
+    ) -> Result<()> {
+        let mc = env == "mountain_car";
+        let prefix = if mc { "MC-" } else { "CP-" };
+        let ids: Vec<&crate::claims::Claim> = claims
+            .iter()
+            .filter(|c| {
+                c.id.starts_with(prefix)
+                    || (mc && matches!(c.id.as_str(), "V-1" | "V-2" | "V-3" | "V-4"))
+                    || (!mc && matches!(c.id.as_str(), "V-5" | "V-6" | "V-7"))
+            })
+            .collect();
+        let policies: &[(&str, &[&'static str])] = if mc {
+            &[
+                ("base", &["base"]),
+                ("d₃", &["d3"]),
+                ("E₂ (rank)", &["E2_rank", "E2"]),
+                ("E_C1 (rank)", &["E_C1_rank", "E_C1"]),
+                ("E_C2 (rank)", &["E_C2_rank", "E_C2"]),
+            ]
+        } else {
+            &[
+                ("base", &["base"]),
+                ("E¹_C (rank)", &["E1_C_rank", "E1"]),
+                ("E²_C (rank)", &["E2_C_rank", "E2"]),
+                ("E_C (rank)", &["E_C_rank", "E"]),
+            ]
+        };
+        let title = if mc { "Mountain Car" } else { "Cart-Pole" };
+        writeln!(w, "#### {title}\n")?;
+        // numbers
+        write!(w, "| setting | what changes | runs |")?;
+        for (label, _) in policies {
+            write!(w, " {label} |")?;
+        }
+        if !mc {
+            write!(w, " base vs paper (p) | E_C vs paper (p) |")?;
+        }
+        writeln!(w, " verdicts flipped |")?;
+        write!(w, "|---|---|---|")?;
+        for _ in policies {
+            write!(w, "---|")?;
+        }
+        if !mc {
+            write!(w, "---|---|")?;
+        }
+        writeln!(w, "---|")?;
+        let row =
+            |w: &mut String, label: &str, what: &str, s: &ResultSet, flips: String| -> Result<()> {
+                write!(w, "| {label} | {what} | {} |", s.complete_runs.len())?;
+                let find = |names: &[&'static str]| find_in(s, names);
+                for (_, names) in policies {
+                    write!(w, " {} |", cell(find(names)))?;
+                }
+                if !mc {
+                    write!(
+                        w,
+                        " {} | {} |",
+                        p_vs_paper(find(&["base"]), paper::CP_BASE, paper::CP_RUNS),
+                        p_vs_paper(find(&["E_C_rank", "E"]), paper::CP_EC, paper::CP_RUNS)
+                    )?;
+                }
+                writeln!(w, " {flips} |")?;
+                Ok(())
+            };
+        row(w, "default", "the paper config", default, "–".into())?;
+        for c in cols {
+            let Some(s) = sets.get(c.set) else { continue };
+            let flips: Vec<&str> = ids
+                .iter()
+                .filter(|d| {
+                    c.verdicts.get(&d.id).is_some_and(|v| {
+                        *v != Verdict::NotRun && d.verdict != Verdict::NotRun && *v != d.verdict
+                    })
+                })
+                .map(|d| d.id.as_str())
+                .collect();
+            let flips = if !c.comparable {
+                format!("(not comparable: {} runs)", s.complete_runs.len())
+            } else if flips.is_empty() {
+                "none".into()
+            } else {
+                flips.join(", ")
+            };
+            row(w, &format!("`{}`", c.label), &c.description, s, flips)?;
+        }
+        writeln!(w)?;
+        if !mc {
+            writeln!(
+                w,
+                "The paper: base {}, E_C {} (100 runs); p: Welch's test of ours against the published mean ± sd.\n",
+                pub_cell(paper::CP_BASE),
+                pub_cell(paper::CP_EC)
+            )?;
+        }
+        // verdict matrix
+        let comparable: Vec<&&AblationColumn> = cols.iter().filter(|c| c.comparable).collect();
+        if comparable.is_empty() {
+            return Ok(());
+        }
+        write!(w, "| # | default |")?;
+        for c in &comparable {
+            write!(w, " `{}` |", c.label)?;
+        }
+        writeln!(w)?;
+        write!(w, "|---|---|")?;
+        for _ in &comparable {
+            write!(w, "---|")?;
+        }
+        writeln!(w)?;
+        for d in &ids {
+            write!(w, "| {} | {} |", d.id, verdict_word(d.verdict))?;
+            for c in &comparable {
+                let v = c.verdicts.get(&d.id).copied().unwrap_or(Verdict::NotRun);
+                let cell = verdict_word(v);
+                if v != Verdict::NotRun && d.verdict != Verdict::NotRun && v != d.verdict {
+                    write!(w, " **{cell}** |")?;
+                } else {
+                    write!(w, " {cell} |")?;
+                }
+            }
+            writeln!(w)?;
+        }
+        writeln!(w)?;
+        Ok(())
+    }
+}
+
+/// The first of `names` that `s` holds, with its series.
+fn find_in<'s>(s: &'s ResultSet, names: &[&'static str]) -> Option<(&'static str, &'s Series)> {
+    names.iter().find_map(|n| s.get(n).map(|x| (*n, x)))
+}
+
+fn verdict_word(v: Verdict) -> &'static str {
+    match v {
+        Verdict::Reproduced => "yes",
+        Verdict::NotReproduced => "no",
+        Verdict::NotRun => "–",
+    }
 }
