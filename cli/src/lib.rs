@@ -231,6 +231,12 @@ enum Command {
         /// Worker threads (default: the number of cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Also run the robustness experiments (the scale sensitivity and
+        /// the ablations of `horde_report::paper::ROBUSTNESS`) and report
+        /// them. Without it the report still includes every one of them
+        /// already in the results folder.
+        #[arg(long)]
+        robustness: bool,
     },
 }
 
@@ -340,7 +346,8 @@ where
             quick,
             configs,
             threads,
-        } => report_cmd::reproduce(out, quick, &configs, threads),
+            robustness,
+        } => report_cmd::reproduce(out, quick, &configs, threads, robustness),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -500,6 +507,15 @@ fn cmd_run(opts: &RunOptions) -> Result<()> {
         exp.memory_plan(threads, in_shard_count, n_runs)
             .check(&limit, &path.display().to_string())?;
     }
+    // the meta.json of the run that filled the folder, kept if there is
+    // nothing left to run (its wall time is the run's, not a resume's)
+    let previous_meta: Option<serde_json::Value> = if force {
+        None
+    } else {
+        std::fs::read_to_string(out.join("meta.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+    };
     let (mut dir, done) = ResultsDir::open(&out, &text, &exp, force)
         .with_context(|| format!("cannot use the results folder {}", out.display()))?;
     let finished: std::collections::BTreeSet<usize> = done.iter().map(|r| r.run).collect();
@@ -584,6 +600,10 @@ fn cmd_run(opts: &RunOptions) -> Result<()> {
         "demon_updates": demon_updates,
         "demon_updates_per_s": demon_updates / wall.max(1e-9),
     });
+    let meta = match previous_meta {
+        Some(previous) if run_ids.is_empty() && finished.len() >= n_runs => previous,
+        _ => meta,
+    };
     let summary = dir.finish(&exp, &mut results, &meta)?;
     if !quiet {
         outln!(

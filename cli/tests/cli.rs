@@ -43,13 +43,23 @@ fn run_writes_curves_summary_and_config() {
         std::fs::read_to_string(out.join("config.toml")).expect("config copy"),
         TINY
     );
-    // A second run into the same folder resumes: nothing is run again ...
+    // A second run into the same folder resumes: nothing is run again, and
+    // the meta.json of the run that did the work (its wall time) is kept ...
+    let meta = std::fs::read_to_string(out.join("meta.json")).expect("meta");
     let o = horde_ok(&["run", arg(&cfg), "--out", arg(&out)]);
     assert!(stderr(&o).contains("3 run(s) already complete, 0 to do"));
     assert_eq!(
         std::fs::read_to_string(out.join("curves.csv")).expect("curves"),
         curves
     );
+    let kept: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("meta.json")).expect("meta"))
+            .expect("json");
+    assert_eq!(
+        kept,
+        serde_json::from_str::<serde_json::Value>(&meta).expect("json")
+    );
+    assert_eq!(kept["runs_resumed"], 0);
     // ... a different config is refused ...
     let other = write(
         &dir,
