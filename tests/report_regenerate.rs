@@ -1,34 +1,17 @@
 //! The committed report regenerates, byte for byte, from the committed result
-//! CSVs (`results/paper/`): `horde report` over [`FOLDERS`] (the command is
+//! CSVs (`results/paper/`): `horde report` over [`folders`] (the command is
 //! in docs/reproduction.md and at the end of scripts/robustness).
 
 use horde_report::data::ResultSet;
 use horde_tests::workspace_root;
 
 /// The folders of the committed report: the paper suite, the tuning sweep,
-/// and the robustness folders (scale sensitivity, full-scale ablations).
-const FOLDERS: [&str; 20] = [
-    "mountain_car",
-    "cartpole",
-    "mountain_car_tuning",
-    "mountain_car_sensitivity",
-    "ablations/offsets_asymmetric",
-    "ablations/beta_per_weight",
-    "ablations/cartpole_terminal_potential_evaluate",
-    "ablations/cartpole_trace_form",
-    "ablations/cartpole_unclamped",
-    "cartpole_rapier",
-    "ablations/cartpole_force_5",
-    "ablations/cartpole_force_20",
-    "ablations/cartpole_tau_0_01",
-    "ablations/cartpole_tau_0_04",
-    "ablations/cartpole_start_noise",
-    "ablations/cartpole_failure_10",
-    "ablations/cartpole_failure_100",
-    "ablations/cartpole_semi_implicit",
-    "ablations/cartpole_velocity_tiles_1_5",
-    "ablations/cartpole_velocity_tiles_6",
-];
+/// then the robustness folders (scale sensitivity, full-scale ablations).
+fn folders() -> Vec<&'static str> {
+    let mut v = vec!["mountain_car", "cartpole", "mountain_car_tuning"];
+    v.extend(horde_report::paper::ROBUSTNESS.iter().map(|r| r.0));
+    v
+}
 
 #[test]
 fn the_committed_report_regenerates_from_the_committed_csvs() {
@@ -41,7 +24,7 @@ fn the_committed_report_regenerates_from_the_committed_csvs() {
         );
         return;
     };
-    let sets: Vec<ResultSet> = FOLDERS
+    let sets: Vec<ResultSet> = folders()
         .iter()
         .map(|f| root.join(f))
         .filter(|d| d.join("curves.csv").exists() || d.join("curves.csv.gz").exists())

@@ -162,6 +162,7 @@ pub fn reproduce(
     quick: bool,
     configs: &Path,
     threads: Option<usize>,
+    robustness: bool,
 ) -> Result<()> {
     let out = out.unwrap_or_else(|| {
         PathBuf::from(if quick {
@@ -172,7 +173,23 @@ pub fn reproduce(
     });
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut dirs = Vec::new();
-    for job in &SUITE {
+    let extra: Vec<Job> = if robustness {
+        horde_report::paper::ROBUSTNESS
+            .iter()
+            .map(|&(folder, config)| Job {
+                folder,
+                config,
+                quick: if config.contains("cartpole") {
+                    (10, 200, 20)
+                } else {
+                    (40, 100, 5)
+                },
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    for job in SUITE.iter().chain(&extra) {
         let source = configs.join(job.config);
         let path = if quick {
             let text = std::fs::read_to_string(&source)
@@ -206,6 +223,16 @@ pub fn reproduce(
         })?;
         eprintln!("   {:.0} s", start.elapsed().as_secs_f64());
         dirs.push(folder);
+    }
+    // the robustness folders already in `out` (scripts/robustness, or an
+    // earlier --robustness) belong to the report too
+    if !robustness {
+        for (folder, _) in horde_report::paper::ROBUSTNESS {
+            let dir = out.join(folder);
+            if dir.join("curves.csv").exists() || dir.join("curves.csv.gz").exists() {
+                dirs.push(dir);
+            }
+        }
     }
     let opts = ReportOptions {
         kind: Some(ReportKind::Paper),

@@ -143,6 +143,72 @@ pub const EXPERIMENTS: [&str; 31] = [
 /// every scale the tuning sweep cannot tell from its pick.
 pub const SENSITIVITY: &str = "mountain_car_sensitivity";
 
+/// The robustness experiments of the paper report (issue 17): (results
+/// subfolder, config file of `experiments/paper/`), in the order
+/// `horde reproduce --robustness` runs them. Given with the suite's
+/// folders, they add "What decides each verdict" to the report.
+pub const ROBUSTNESS: [(&str, &str); 17] = [
+    ("mountain_car_sensitivity", "mountain_car_sensitivity.toml"),
+    (
+        "ablations/offsets_asymmetric",
+        "ablation_offsets_asymmetric.toml",
+    ),
+    ("ablations/beta_per_weight", "ablation_beta_per_weight.toml"),
+    (
+        "ablations/cartpole_terminal_potential_evaluate",
+        "ablation_cartpole_terminal_potential_evaluate.toml",
+    ),
+    (
+        "ablations/cartpole_trace_form",
+        "ablation_cartpole_trace_form.toml",
+    ),
+    (
+        "ablations/cartpole_unclamped",
+        "ablation_cartpole_unclamped.toml",
+    ),
+    ("cartpole_rapier", "cartpole_rapier.toml"),
+    (
+        "ablations/cartpole_force_5",
+        "ablation_cartpole_force_5.toml",
+    ),
+    (
+        "ablations/cartpole_force_20",
+        "ablation_cartpole_force_20.toml",
+    ),
+    (
+        "ablations/cartpole_tau_0_01",
+        "ablation_cartpole_tau_0_01.toml",
+    ),
+    (
+        "ablations/cartpole_tau_0_04",
+        "ablation_cartpole_tau_0_04.toml",
+    ),
+    (
+        "ablations/cartpole_start_noise",
+        "ablation_cartpole_start_noise.toml",
+    ),
+    (
+        "ablations/cartpole_failure_10",
+        "ablation_cartpole_failure_10.toml",
+    ),
+    (
+        "ablations/cartpole_failure_100",
+        "ablation_cartpole_failure_100.toml",
+    ),
+    (
+        "ablations/cartpole_semi_implicit",
+        "ablation_cartpole_semi_implicit.toml",
+    ),
+    (
+        "ablations/cartpole_velocity_tiles_1_5",
+        "ablation_cartpole_velocity_tiles_1_5.toml",
+    ),
+    (
+        "ablations/cartpole_velocity_tiles_6",
+        "ablation_cartpole_velocity_tiles_6.toml",
+    ),
+];
+
 /// Whether the config called `name` is an ablation of one of the paper's
 /// experiments (`ablation_*`, and the rapier2d Cart-Pole backend): given
 /// with the experiment's own folder, the report tests its claims on it and
