@@ -241,7 +241,10 @@ impl<'a> Inputs<'a> {
             ablations: vec![],
             other: vec![],
         };
-        let secondary = |s: &ResultSet| s.name == paper::SENSITIVITY || paper::is_ablation(&s.name);
+        // (`horde reproduce --quick` names its reduced configs `NAME_quick`)
+        let is_sensitivity =
+            |s: &ResultSet| s.name.strip_suffix("_quick").unwrap_or(&s.name) == paper::SENSITIVITY;
+        let secondary = |s: &ResultSet| is_sensitivity(s) || paper::is_ablation(&s.name);
         let has_primary = |env: &str| {
             sets.iter()
                 .any(|s| s.env_type == env && !s.is_tuning() && !secondary(s))
@@ -250,7 +253,7 @@ impl<'a> Inputs<'a> {
             if s.is_tuning() {
                 me.tuning.push(s);
             } else if secondary(s) && has_primary(&s.env_type) {
-                if s.name == paper::SENSITIVITY {
+                if is_sensitivity(s) {
                     me.sensitivity.push(s);
                 } else {
                     me.ablations.push(s);

@@ -697,7 +697,7 @@ impl<'a> Robustness<'a> {
     fn env_of(&self, a: &AblationColumn) -> &str {
         self.secondary
             .iter()
-            .find(|s| s.name.strip_prefix("ablation_").unwrap_or(&s.name) == a.label)
+            .find(|s| robustness::label_of(&s.name) == a.label)
             .map(|s| s.env_type.as_str())
             .unwrap_or("")
     }

@@ -16,7 +16,7 @@
 //!   default's is *flipped* by that choice.
 
 use crate::claims::{all_claims, Averages, Inputs, Verdict, ALPHA};
-use crate::data::{ResultSet, Series};
+use crate::data::{PolicyRole, ResultSet, Series};
 use crate::paper::{self, grid_name};
 use crate::stats::{mean_sd, welch};
 use std::collections::BTreeMap;
@@ -210,20 +210,26 @@ pub fn pick_sensitivity(main: &ResultSet, sens: &ResultSet, sets: &[TunedSet]) -
             }
         };
         take(sens, "base", "base");
-        for (i, c) in combo.iter().enumerate() {
-            take(sens, &tuned_demon(sets, i, *c), &format!("d{}", i + 1));
+        // found by what they are (potential and scale; voting and members),
+        // not by name: a sweep may pick other scales than those the
+        // folder's config names d1-d3
+        let demons: Vec<Option<&str>> = combo
+            .iter()
+            .enumerate()
+            .map(|(i, c)| demon_of(sens, &sets[i].potential, *c))
+            .collect();
+        for (i, d) in demons.iter().enumerate() {
+            if let Some(d) = d {
+                take(sens, d, &format!("d{}", i + 1));
+            }
         }
         for rule in paper::RULES {
-            take(
-                sens,
-                &tuned_ensemble(sets, &combo[..2], rule),
-                &format!("E1_{rule}"),
-            );
-            take(
-                sens,
-                &tuned_ensemble(sets, combo, rule),
-                &format!("E2_{rule}"),
-            );
+            for k in [2, 3] {
+                let members: Option<Vec<&str>> = demons[..k].iter().copied().collect();
+                if let Some(e) = members.and_then(|m| ensemble_of(sens, &m, rule)) {
+                    take(sens, e, &format!("E{}_{rule}", k - 1));
+                }
+            }
         }
         for e in ["E_C1_rank", "E_C2_rank"] {
             take(main, e, e);
@@ -268,6 +274,32 @@ pub fn pick_sensitivity(main: &ResultSet, sens: &ResultSet, sets: &[TunedSet]) -
         .collect()
 }
 
+/// The demon of `set` shaped with `potential` at `scale` (by its role).
+fn demon_of<'s>(set: &'s ResultSet, potential: &str, scale: f64) -> Option<&'s str> {
+    set.roles.iter().find_map(|(n, r)| match r {
+        PolicyRole::Shaped {
+            potential: p,
+            scale: c,
+        } if p == potential && *c == scale => Some(n.as_str()),
+        _ => None,
+    })
+}
+
+/// The ensemble of `set` with voting `rule` over exactly `members` (in
+/// any order).
+fn ensemble_of<'s>(set: &'s ResultSet, members: &[&str], rule: &str) -> Option<&'s str> {
+    let mut want: Vec<&str> = members.to_vec();
+    want.sort_unstable();
+    set.roles.iter().find_map(|(n, r)| match r {
+        PolicyRole::Ensemble { voting, members: m } if voting == rule => {
+            let mut have: Vec<&str> = m.iter().map(String::as_str).collect();
+            have.sort_unstable();
+            (have == want).then_some(n.as_str())
+        }
+        _ => None,
+    })
+}
+
 /// One ablation's claims, set beside the default's.
 #[derive(Clone, Debug)]
 pub struct AblationColumn {
@@ -310,11 +342,7 @@ pub fn ablation_verdicts(inputs: &Inputs<'_>, sets: &[ResultSet]) -> Vec<Ablatio
                 .and_then(|t| t.get("description")?.as_str().map(str::to_string))
                 .unwrap_or_default();
             AblationColumn {
-                label: a
-                    .name
-                    .strip_prefix("ablation_")
-                    .unwrap_or(&a.name)
-                    .to_string(),
+                label: label_of(&a.name).to_string(),
                 description,
                 comparable: primary.is_some_and(|p| p.protocol == a.protocol),
                 verdicts,
@@ -325,6 +353,13 @@ pub fn ablation_verdicts(inputs: &Inputs<'_>, sets: &[ResultSet]) -> Vec<Ablatio
             }
         })
         .collect()
+}
+
+/// An ablation's short label: its config name without `ablation_` (and
+/// without the `_quick` of a reduced config).
+pub fn label_of(name: &str) -> &str {
+    let name = name.strip_suffix("_quick").unwrap_or(name);
+    name.strip_prefix("ablation_").unwrap_or(name)
 }
 
 /// The comparable ablations that flip claim `id` (its verdict there differs
@@ -377,11 +412,33 @@ mod tests {
             measure: Measure::RETURN,
             measure_source: crate::data::MeasureSource::Summary,
             policies: policies.iter().map(|p| p.0.to_string()).collect(),
-            roles: BTreeMap::new(),
+            roles: policies
+                .iter()
+                .map(|(p, _)| (p.to_string(), role(p)))
+                .collect(),
             series,
             complete_runs: (0..runs).collect(),
             meta: None,
             config_text: format!("name = \"{name}\"\ndescription = \"test {name}\"\n"),
+        }
+    }
+
+    /// What the test folders' names mean: `base`, `d1`–`d3` (position 30,
+    /// height 20, speed 50), `potential@scale`.
+    fn role(name: &str) -> PolicyRole {
+        let shaped = |p: &str, c: f64| PolicyRole::Shaped {
+            potential: p.into(),
+            scale: c,
+        };
+        match name {
+            "base" => PolicyRole::Base,
+            "d1" => shaped("position", 30.0),
+            "d2" => shaped("height", 20.0),
+            "d3" => shaped("speed", 50.0),
+            _ => match name.split_once('@') {
+                Some((p, c)) => shaped(p, c.parse().unwrap()),
+                None => PolicyRole::Unknown,
+            },
         }
     }
 
