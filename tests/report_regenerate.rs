@@ -1,6 +1,6 @@
 //! The committed report regenerates, byte for byte, from the committed result
 //! CSVs (`results/paper/`): `horde report` over [`folders`] (the command is
-//! in docs/reproduction.md and at the end of scripts/robustness).
+//! in docs/reproduction.md; `horde reproduce` writes the same).
 
 use horde_report::data::ResultSet;
 use horde_tests::workspace_root;

@@ -224,8 +224,8 @@ pub fn reproduce(
         eprintln!("   {:.0} s", start.elapsed().as_secs_f64());
         dirs.push(folder);
     }
-    // the robustness folders already in `out` (scripts/robustness, or an
-    // earlier --robustness) belong to the report too
+    // the robustness folders already in `out` (from an earlier
+    // --robustness, or committed) belong to the report too
     if !robustness {
         for (folder, _) in horde_report::paper::ROBUSTNESS {
             let dir = out.join(folder);
