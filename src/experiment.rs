@@ -26,7 +26,66 @@ use rand::Rng;
 use rand::SeedableRng;
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::mpsc;
+use std::sync::{mpsc, Arc};
+
+/// The fewest demons (of learner groups that may be split,
+/// [`LearnerSpec::splits_demons`]) per Horde thread for which
+/// [`HordeThreads::Auto`] uses another thread: below it a step is too short
+/// for the hand-over between threads to pay (measured, docs/performance.md:
+/// one Horde of GQ(λ) demons on the Mountain Car features).
+pub const AUTO_DEMONS_PER_HORDE_THREAD: usize = 256;
+
+/// How many threads each Horde updates its demons on (`horde run
+/// --horde-threads`). Results never depend on it (see [`crate::horde`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum HordeThreads {
+    /// As many as the thread budget leaves after one thread per run in
+    /// flight, but only one per [`AUTO_DEMONS_PER_HORDE_THREAD`] demons:
+    /// a small Horde stays on one thread.
+    #[default]
+    Auto,
+    /// This many (at least 1; at most the thread budget).
+    Fixed(usize),
+}
+
+/// A `--horde-threads` value that is neither `auto` nor a positive integer.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("horde threads: `{0}` is not allowed; allowed values are `auto` or a whole number of threads >= 1")]
+pub struct HordeThreadsError(pub String);
+
+impl std::str::FromStr for HordeThreads {
+    type Err = HordeThreadsError;
+
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        let t = s.trim();
+        if t.eq_ignore_ascii_case("auto") {
+            return Ok(Self::Auto);
+        }
+        match t.parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(Self::Fixed(n)),
+            _ => Err(HordeThreadsError(s.to_string())),
+        }
+    }
+}
+
+impl std::fmt::Display for HordeThreads {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Auto => f.write_str("auto"),
+            Self::Fixed(n) => write!(f, "{n}"),
+        }
+    }
+}
+
+/// How a thread budget is shared between runs and Horde threads
+/// ([`Experiment::parallelism`]): `runs × horde_threads ≤ budget`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Parallelism {
+    /// Runs in flight at once (worker threads, each with its Horde).
+    pub runs: usize,
+    /// Threads each Horde updates its demons on.
+    pub horde_threads: usize,
+}
 
 /// What [`Experiment::evaluate_traced`] calls after every step: `(step,
 /// action, outcome, observation)`, and once before the first step with
@@ -167,6 +226,8 @@ pub struct Experiment {
     potentials: Vec<Box<dyn Potential>>,
     ensembles: Vec<Ensemble>,
     policies: Vec<(String, PolicyKind)>,
+    /// Threads per Horde in [`Self::run_many_with`].
+    horde_threads: HordeThreads,
 }
 
 impl Experiment {
@@ -463,7 +524,73 @@ impl Experiment {
             potentials,
             ensembles,
             policies,
+            horde_threads: HordeThreads::Auto,
         })
+    }
+
+    /// Sets how many threads each Horde of [`Self::run_many_with`] updates
+    /// its demons on (default [`HordeThreads::Auto`]); results do not change.
+    pub fn set_horde_threads(&mut self, horde_threads: HordeThreads) {
+        self.horde_threads = horde_threads;
+    }
+
+    /// The setting of [`Self::set_horde_threads`].
+    pub fn horde_threads(&self) -> HordeThreads {
+        self.horde_threads
+    }
+
+    /// How `threads` threads are shared for `runs` runs, so that
+    /// `runs in flight × Horde threads ≤ threads` (never oversubscribed):
+    /// with [`HordeThreads::Fixed`]`(h)`, `h` (at most `threads`) threads
+    /// per Horde and `threads / h` runs at once; with
+    /// [`HordeThreads::Auto`], first one thread per run (at most `runs`),
+    /// then the threads left over per run go to its Horde, at most one per
+    /// [`AUTO_DEMONS_PER_HORDE_THREAD`] demons of splittable learner
+    /// groups. Both are at most `runs` and at least 1.
+    pub fn parallelism(&self, threads: usize, runs: usize) -> Parallelism {
+        let threads = threads.max(1);
+        let runs = runs.max(1);
+        match self.horde_threads {
+            HordeThreads::Fixed(h) => {
+                let h = h.clamp(1, threads);
+                Parallelism {
+                    runs: (threads / h).clamp(1, runs),
+                    horde_threads: h,
+                }
+            }
+            HordeThreads::Auto => {
+                let workers = threads.min(runs);
+                let splittable: usize = self
+                    .learners
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, (_, spec))| spec.splits_demons())
+                    .map(|(k, _)| self.demons.iter().filter(|d| d.learner == k).count())
+                    .sum();
+                let useful = (splittable / AUTO_DEMONS_PER_HORDE_THREAD).max(1);
+                Parallelism {
+                    runs: workers,
+                    horde_threads: (threads / workers).clamp(1, useful),
+                }
+            }
+        }
+    }
+
+    /// A thread pool of `threads` threads for [`Self::new_horde_on`]
+    /// (`None` for one thread).
+    pub fn horde_pool(threads: usize) -> Result<Option<Arc<rayon::ThreadPool>>> {
+        if threads <= 1 {
+            return Ok(None);
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("horde-{i}"))
+            .build()
+            .map(|p| Some(Arc::new(p)))
+            .map_err(|e| HordeError::ThreadPool {
+                threads,
+                reason: e.to_string(),
+            })
     }
 
     /// The (validated, bound) configuration.
@@ -514,8 +641,8 @@ impl Experiment {
         self.policies.iter().position(|(n, _)| n == name)
     }
 
-    /// The memory plan of this experiment on `threads` worker threads
-    /// with `runs_to_do` runs still to perform and `runs_total` runs whose
+    /// The memory plan of this experiment on `threads` threads (shared
+    /// between runs and Horde threads as [`Self::parallelism`] says) with `runs_to_do` runs still to perform and `runs_total` runs whose
     /// evaluations are kept for the summary (see [`crate::memory`]);
     /// computed from the specs, without building anything.
     pub fn memory_plan(
@@ -526,6 +653,7 @@ impl Experiment {
     ) -> crate::memory::MemoryPlan {
         let nf = self.features.num_features();
         let na = self.features.num_active();
+        let par = self.parallelism(threads, runs_to_do);
         let mut learners = Vec::with_capacity(self.learners.len());
         let mut per_horde = 0u64;
         for (k, (name, spec)) in self.learners.iter().enumerate() {
@@ -533,11 +661,19 @@ impl Experiment {
             if n == 0 {
                 continue;
             }
-            let bytes = spec.state_bytes(crate::learner::LearnerShape {
-                num_features: nf,
-                num_active: na,
-                num_actions: self.num_actions,
-                num_demons: n,
+            // split over the Horde's threads as the Horde splits it
+            let chunks = if spec.splits_demons() {
+                crate::horde::chunk_sizes(n, par.horde_threads)
+            } else {
+                vec![n]
+            };
+            let bytes = chunks.iter().fold(0u64, |sum, &c| {
+                sum.saturating_add(spec.state_bytes(crate::learner::LearnerShape {
+                    num_features: nf,
+                    num_active: na,
+                    num_actions: self.num_actions,
+                    num_demons: c,
+                }))
             });
             per_horde = per_horde.saturating_add(bytes);
             learners.push((name.clone(), bytes));
@@ -559,7 +695,7 @@ impl Experiment {
                     .saturating_mul(4 * 8),
             );
         per_horde = per_horde.saturating_add(own);
-        let hordes = threads.max(1).min(runs_to_do.max(1));
+        let hordes = par.runs;
         let evaluations = (self.config.protocol.evaluation_episodes().len() as u64)
             .saturating_mul(self.policies.len() as u64)
             .saturating_mul(std::mem::size_of::<Evaluation>() as u64);
@@ -575,10 +711,17 @@ impl Experiment {
         }
     }
 
-    /// A fresh Horde for one run (zero weights).
+    /// A fresh Horde for one run (zero weights), on one thread.
     pub fn new_horde(&self) -> Horde {
+        self.new_horde_on(None)
+    }
+
+    /// A fresh Horde whose demons are updated on `pool` (see
+    /// [`Horde::with_learners_on`]; `None`: one thread). Same results.
+    pub fn new_horde_on(&self, pool: Option<Arc<rayon::ThreadPool>>) -> Horde {
         let specs: Vec<&dyn LearnerSpec> = self.learners.iter().map(|(_, s)| s.as_ref()).collect();
-        Horde::with_learners(
+        Horde::with_learners_on(
+            pool,
             self.features.clone(),
             &specs,
             self.potentials.clone(),
@@ -616,7 +759,20 @@ impl Experiment {
         out: Option<&std::path::Path>,
         cancel: Option<&AtomicBool>,
     ) -> Result<RunResult> {
-        match self.run_inner(run, None, out, cancel) {
+        self.run_on(run, out, cancel, None)
+    }
+
+    /// [`Self::run_with`] with the Horde's demons updated on `pool` (see
+    /// [`Self::new_horde_on`]); the same results on any pool. Call it from
+    /// inside the pool (`pool.install`) for cheap steps.
+    pub fn run_on(
+        &self,
+        run: usize,
+        out: Option<&std::path::Path>,
+        cancel: Option<&AtomicBool>,
+        pool: Option<&Arc<rayon::ThreadPool>>,
+    ) -> Result<RunResult> {
+        match self.run_inner(run, None, out, cancel, pool) {
             Ok(Inner::Finished(r)) => Ok(r),
             Ok(Inner::Stopped { .. }) => Err(HordeError::Results(
                 "internal: a full run stopped early".into(),
@@ -630,7 +786,7 @@ impl Experiment {
     /// step after which a weight scan fails, and reports it.
     fn pinpoint(&self, run: usize, mut clean: u64, mut bad: u64) -> HordeError {
         let probe = |t: u64| -> std::result::Result<Probe, HordeError> {
-            match self.run_inner(run, Some(t), None, None) {
+            match self.run_inner(run, Some(t), None, None, None) {
                 Ok(Inner::Stopped {
                     horde,
                     episode,
@@ -694,6 +850,7 @@ impl Experiment {
         until: Option<u64>,
         out: Option<&std::path::Path>,
         cancel: Option<&AtomicBool>,
+        pool: Option<&Arc<rayon::ThreadPool>>,
     ) -> std::result::Result<Inner, Halt> {
         let seed = self.config.seed;
         let protocol = &self.config.protocol;
@@ -701,7 +858,7 @@ impl Experiment {
         let replay = until.is_some();
         let mut env = self.config.environment.clone();
         let mut eval_env = self.config.environment.clone();
-        let mut horde = self.new_horde();
+        let mut horde = self.new_horde_on(pool.cloned());
         let diagnose = self.config.output.diagnostics && !replay;
         let mut diagnostics = Vec::new();
         let mut scratch = Vec::new();
@@ -881,16 +1038,11 @@ impl Experiment {
 
     /// Every learner's state (between episodes), for a checkpoint.
     fn save_learners(&self, horde: &Horde) -> Result<Vec<crate::learner::LearnerState>> {
-        horde
-            .learners()
-            .map(|(l, _)| {
-                l.save_state().ok_or_else(|| {
-                    HordeError::Results(
-                        "internal: a learner that can checkpoint did not save its state".into(),
-                    )
-                })
-            })
-            .collect()
+        horde.save_learner_states().ok_or_else(|| {
+            HordeError::Results(
+                "internal: a learner that can checkpoint did not save its state".into(),
+            )
+        })
     }
 
     /// Loads a checkpoint's learner states into a fresh Horde.
@@ -906,7 +1058,7 @@ impl Experiment {
                 self.demons.len()
             )));
         }
-        let n = horde.learners().count();
+        let n = horde.num_learner_groups();
         if state.learners.len() != n {
             return Err(HordeError::Results(format!(
                 "the checkpoint of run {} holds {} learner states, the experiment has {n} learners; delete it to start the run afresh",
@@ -1017,7 +1169,8 @@ impl Experiment {
         }
     }
 
-    /// Performs the runs `runs` on `threads` worker threads, handing each
+    /// Performs the runs `runs` on `threads` threads (shared between runs
+    /// and Horde threads as [`Self::parallelism`] says), handing each
     /// finished run to `on_result` (on the calling thread, in completion
     /// order). Stops at the first error (of a run or of `on_result`).
     pub fn run_many(
@@ -1045,25 +1198,39 @@ impl Experiment {
         cancel: &AtomicBool,
         on_result: &mut dyn FnMut(RunResult) -> Result<()>,
     ) -> Result<()> {
-        let threads = threads.max(1).min(runs.len().max(1));
+        let par = self.parallelism(threads, runs.len());
         let next = AtomicUsize::new(0);
         let stop = AtomicBool::new(false);
         std::thread::scope(|scope| {
             let (tx, rx) = mpsc::channel::<Result<RunResult>>();
-            for _ in 0..threads {
+            for _ in 0..par.runs {
                 let tx = tx.clone();
                 let next = &next;
                 let stop = &stop;
-                scope.spawn(move || loop {
-                    if stop.load(Ordering::Relaxed) || cancel.load(Ordering::Relaxed) {
-                        break;
-                    }
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&run) = runs.get(i) else { break };
-                    let r = self.run_with(run, out, Some(cancel));
-                    let failed = r.is_err();
-                    if tx.send(r).is_err() || failed {
-                        break;
+                scope.spawn(move || {
+                    // One pool per worker, for all its runs; each run runs
+                    // inside it, so that a step's hand-over is cheap.
+                    let pool = match Self::horde_pool(par.horde_threads) {
+                        Ok(p) => p,
+                        Err(e) => {
+                            let _ = tx.send(Err(e));
+                            return;
+                        }
+                    };
+                    loop {
+                        if stop.load(Ordering::Relaxed) || cancel.load(Ordering::Relaxed) {
+                            break;
+                        }
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(&run) = runs.get(i) else { break };
+                        let r = match &pool {
+                            Some(p) => p.install(|| self.run_on(run, out, Some(cancel), Some(p))),
+                            None => self.run_with(run, out, Some(cancel)),
+                        };
+                        let failed = r.is_err();
+                        if tx.send(r).is_err() || failed {
+                            break;
+                        }
                     }
                 });
             }

@@ -13,6 +13,16 @@
 //! those it would have in a Horde of its own learner alone. An ensemble reads
 //! its members' action values group by group, in one
 //! [`OffPolicyLearner::q_members`] pass per group.
+//!
+//! **Threads.** A Horde built on a thread pool ([`Horde::with_learners_on`])
+//! splits every group whose spec allows it ([`LearnerSpec::splits_demons`])
+//! into one chunk of consecutive demons per thread ([`chunk_sizes`]), each
+//! its own runtime, and updates the chunks in parallel within each step
+//! (the features, potentials and behaviour probability are computed once,
+//! before). Since each demon's arithmetic is its own, every demon's weights,
+//! action values and curves are the same bits on any number of threads; the
+//! per-demon API and the checkpointed state (one per group, the chunks'
+//! concatenated) do not depend on it either.
 
 use crate::error::FeatureError;
 use crate::features::FeatureMap;
@@ -21,6 +31,37 @@ use crate::learner::{LearnerShape, LearnerSpec, OffPolicyLearner, Transition};
 use crate::potential::{shaping, Potential, TerminalPotential};
 use crate::voting::{argmax_random_ties, VotingRule};
 use rand::Rng;
+use rayon::prelude::*;
+use std::ops::Range;
+use std::sync::Arc;
+
+/// A chunk of a split learner group holds a whole multiple of this many
+/// demons (but the last): 16 f64 or f32 columns are whole 64-byte vectors,
+/// so splitting adds no padding columns but in the last chunk.
+pub const CHUNK_DEMONS: usize = 16;
+
+/// The sizes of the consecutive chunks a learner group of `n` demons is
+/// split into on `threads` threads: at most `threads` chunks, as even as
+/// whole multiples of [`CHUNK_DEMONS`] allow (the last takes the rest), at
+/// least one; `[n]` on one thread or for at most `CHUNK_DEMONS` demons.
+pub fn chunk_sizes(n: usize, threads: usize) -> Vec<usize> {
+    let units = n.div_ceil(CHUNK_DEMONS).max(1);
+    let t = threads.clamp(1, units);
+    if t == 1 {
+        return vec![n];
+    }
+    let (q, r) = (units / t, units % t);
+    let mut out = Vec::with_capacity(t);
+    let mut left = n;
+    for i in 0..t {
+        let size = ((q + usize::from(i < r)) * CHUNK_DEMONS).min(left);
+        if size > 0 {
+            out.push(size);
+        }
+        left -= size;
+    }
+    out
+}
 
 /// One demon: which potential shapes its reward (none for the base
 /// learner), at what scale, and which learner learns it.
@@ -56,7 +97,8 @@ pub enum PolicyRef {
     Ensemble(usize),
 }
 
-/// One learner runtime and the demons it learns.
+/// One learner runtime and the demons it learns: a learner group, or one
+/// chunk of a split group.
 #[derive(Debug)]
 struct Block {
     learner: Box<dyn OffPolicyLearner>,
@@ -156,6 +198,12 @@ struct EnsembleParts {
 pub struct Horde {
     features: Box<dyn FeatureMap>,
     blocks: Vec<Block>,
+    /// Per learner group (in spec order, groups without demons left out):
+    /// its blocks, consecutive (one unless split over threads).
+    groups: Vec<Range<usize>>,
+    /// The pool the blocks are updated on in parallel; `None` (one thread)
+    /// unless built on one and there are several blocks.
+    pool: Option<Arc<rayon::ThreadPool>>,
     /// Per demon: (block, column).
     place: Vec<(usize, usize)>,
     potentials: Vec<Box<dyn Potential>>,
@@ -230,9 +278,42 @@ impl Horde {
         terminal_potential: TerminalPotential,
         num_actions: usize,
     ) -> Self {
+        Self::with_learners_on(
+            None,
+            features,
+            specs,
+            potentials,
+            demons,
+            ensembles,
+            terminal_potential,
+            num_actions,
+        )
+    }
+
+    /// [`Self::with_learners`] on the thread pool `pool`: every group whose
+    /// spec [splits its demons](LearnerSpec::splits_demons) is built as one
+    /// runtime per chunk of [`chunk_sizes`]`(demons, pool threads)`, and
+    /// [`Self::learn`] updates all chunks of all groups in parallel on the
+    /// pool. The results are the same bits as on one thread. `learn` is
+    /// cheapest when called from inside the pool (`pool.install`: the
+    /// runner runs each run there); from another thread each step also
+    /// hands the work to the pool and waits for it. `None` is one thread.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_learners_on(
+        pool: Option<Arc<rayon::ThreadPool>>,
+        features: Box<dyn FeatureMap>,
+        specs: &[&dyn LearnerSpec],
+        potentials: Vec<Box<dyn Potential>>,
+        demons: Vec<Demon>,
+        ensembles: Vec<Ensemble>,
+        terminal_potential: TerminalPotential,
+        num_actions: usize,
+    ) -> Self {
+        let threads = pool.as_ref().map_or(1, |p| p.current_num_threads());
         let last = specs.len().saturating_sub(1);
         let mut place = vec![(0, 0); demons.len()];
         let mut blocks = Vec::new();
+        let mut groups = Vec::new();
         for (k, spec) in specs.iter().enumerate() {
             let ids: Vec<usize> = (0..demons.len())
                 .filter(|&d| demons[d].learner.min(last) == k)
@@ -240,22 +321,35 @@ impl Horde {
             if ids.is_empty() {
                 continue;
             }
-            let shape = LearnerShape {
-                num_features: features.num_features(),
-                num_active: features.num_active(),
-                num_actions,
-                num_demons: ids.len(),
+            let sizes = if spec.splits_demons() {
+                chunk_sizes(ids.len(), threads)
+            } else {
+                vec![ids.len()]
             };
-            for (col, &d) in ids.iter().enumerate() {
-                place[d] = (blocks.len(), col);
+            let first = blocks.len();
+            let mut at = 0;
+            for size in sizes {
+                let chunk = ids[at..at + size].to_vec();
+                at += size;
+                let shape = LearnerShape {
+                    num_features: features.num_features(),
+                    num_active: features.num_active(),
+                    num_actions,
+                    num_demons: chunk.len(),
+                };
+                for (col, &d) in chunk.iter().enumerate() {
+                    place[d] = (blocks.len(), col);
+                }
+                blocks.push(Block {
+                    learner: spec.build(shape),
+                    gamma: spec.gamma(),
+                    rewards: vec![0.0; chunk.len()],
+                    demons: chunk,
+                });
             }
-            blocks.push(Block {
-                learner: spec.build(shape),
-                gamma: spec.gamma(),
-                rewards: vec![0.0; ids.len()],
-                demons: ids,
-            });
+            groups.push(first..blocks.len());
         }
+        let pool = pool.filter(|_| blocks.len() > 1);
         let ensemble_parts = ensembles
             .iter()
             .map(|e| {
@@ -304,6 +398,8 @@ impl Horde {
             td_stats: None,
             features,
             blocks,
+            groups,
+            pool,
             place,
             potentials,
             demons,
@@ -462,7 +558,9 @@ impl Horde {
     }
 
     /// The learner runtimes, each with the global indices of its demons in
-    /// column order (demon `demons[c]` is the runtime's demon `c`).
+    /// column order (demon `demons[c]` is the runtime's demon `c`): one per
+    /// learner group, or, for a group split over threads, one per chunk
+    /// (see [`Self::with_learners_on`]).
     pub fn learners(&self) -> impl Iterator<Item = (&dyn OffPolicyLearner, &[usize])> {
         self.blocks
             .iter()
@@ -514,18 +612,74 @@ impl Horde {
         }
     }
 
-    /// Restores the state of learner runtime `k` (in the order of
-    /// [`Self::learners`]) from [`OffPolicyLearner::save_state`]; an error
-    /// says what does not fit.
+    /// The number of learner groups (specs with at least one demon): the
+    /// states of [`Self::save_learner_states`].
+    pub fn num_learner_groups(&self) -> usize {
+        self.groups.len()
+    }
+
+    /// Every learner group's state ([`OffPolicyLearner::save_state`]), in
+    /// spec order; a split group's chunks' states concatenated array by
+    /// array, so that the states do not depend on the thread count. `None`
+    /// if a runtime does not save its state.
+    pub fn save_learner_states(&self) -> Option<Vec<crate::learner::LearnerState>> {
+        self.groups
+            .iter()
+            .map(|r| {
+                let mut merged: Option<crate::learner::LearnerState> = None;
+                for b in &self.blocks[r.clone()] {
+                    let s = b.learner.save_state()?;
+                    match merged.as_mut() {
+                        None => merged = Some(s),
+                        Some(m) => {
+                            if m.arrays.len() != s.arrays.len() {
+                                return None;
+                            }
+                            for (into, (_, v)) in m.arrays.iter_mut().zip(s.arrays) {
+                                into.1.extend_from_slice(&v);
+                            }
+                        }
+                    }
+                }
+                merged
+            })
+            .collect()
+    }
+
+    /// Restores the state of learner group `k` (in the order of
+    /// [`Self::save_learner_states`]) from a state it saved (on any number
+    /// of threads); an error says what does not fit.
     pub fn load_learner_state(
         &mut self,
         k: usize,
         state: &crate::learner::LearnerState,
     ) -> Result<(), String> {
-        match self.blocks.get_mut(k) {
-            Some(b) => b.learner.load_state(state),
-            None => Err(format!("there is no learner {k}")),
+        let Some(r) = self.groups.get(k).cloned() else {
+            return Err(format!("there is no learner {k}"));
+        };
+        if r.len() == 1 {
+            return self.blocks[r.start].learner.load_state(state);
         }
+        let total: usize = self.blocks[r.clone()].iter().map(|b| b.demons.len()).sum();
+        let mut at = 0;
+        for b in &mut self.blocks[r] {
+            let n = b.demons.len();
+            let mut part = crate::learner::LearnerState::default();
+            for (name, values) in &state.arrays {
+                if values.len() % total != 0 {
+                    return Err(format!(
+                        "array `{name}` of {} values is not one vector per demon of {total} demons",
+                        values.len()
+                    ));
+                }
+                let per = values.len() / total;
+                part.arrays
+                    .push((name.clone(), values[at * per..(at + n) * per].to_vec()));
+            }
+            b.learner.load_state(&part)?;
+            at += n;
+        }
+        Ok(())
     }
 
     /// The first demon in index order that is not `skip`ped (one entry per
@@ -598,33 +752,39 @@ impl Horde {
                 self.num_actions,
             );
         }
-        for b in &mut self.blocks {
+        let (demons, phi, phi_next) = (&self.demons, &self.phi, &self.phi_next);
+        let (x, x_next, tp) = (&self.x, &self.x_next, self.terminal_potential);
+        // One block's step: its demons' shaped rewards, then its update.
+        let step = |b: &mut Block| {
             for (r, &d) in b.rewards.iter_mut().zip(&b.demons) {
-                let demon = &self.demons[d];
+                let demon = &demons[d];
                 *r = match demon.potential {
                     None => reward,
                     Some(i) => {
-                        reward
-                            + demon.scale
-                                * shaping(
-                                    b.gamma,
-                                    self.phi[i],
-                                    self.phi_next[i],
-                                    terminated,
-                                    self.terminal_potential,
-                                )
+                        reward + demon.scale * shaping(b.gamma, phi[i], phi_next[i], terminated, tp)
                     }
                 };
-                self.rewards[d] = *r;
             }
             b.learner.update(&Transition {
-                active: &self.x,
+                active: x,
                 action,
                 behaviour_prob,
                 rewards: &b.rewards,
-                next_active: &self.x_next,
+                next_active: x_next,
                 terminal: terminated,
             });
+        };
+        match &self.pool {
+            Some(pool) => {
+                let blocks = &mut self.blocks;
+                pool.install(|| blocks.par_iter_mut().with_max_len(1).for_each(step));
+            }
+            None => self.blocks.iter_mut().for_each(step),
+        }
+        for b in &self.blocks {
+            for (&r, &d) in b.rewards.iter().zip(&b.demons) {
+                self.rewards[d] = r;
+            }
         }
         if let Some(st) = self.td_stats.as_deref_mut() {
             st.add(&self.blocks, &self.rewards);
@@ -950,5 +1110,242 @@ mod tests {
                 assert!(ev_fast.iter().any(|&(_, steps, _)| steps < 1000));
             }
         }
+    }
+
+    #[test]
+    fn chunk_sizes_cover_the_demons_in_whole_vectors() {
+        assert_eq!(chunk_sizes(31, 1), vec![31]);
+        assert_eq!(chunk_sizes(16, 2), vec![16]);
+        assert_eq!(chunk_sizes(31, 2), vec![16, 15]);
+        assert_eq!(chunk_sizes(1024, 2), vec![512, 512]);
+        assert_eq!(chunk_sizes(100, 3), vec![48, 32, 20]);
+        assert_eq!(chunk_sizes(0, 2), vec![0]);
+        for n in 1..200 {
+            for t in 1..6 {
+                let c = chunk_sizes(n, t);
+                assert_eq!(c.iter().sum::<usize>(), n);
+                assert!(c.len() <= t && c.iter().all(|&k| k > 0));
+                assert!(c[..c.len() - 1].iter().all(|k| k % CHUNK_DEMONS == 0));
+            }
+        }
+    }
+
+    /// Everything a threaded run must reproduce: every evaluation
+    /// `(policy, steps, action hash)`, every demon's θ and w bits, every
+    /// demon's reward of the last step, and the saved group states.
+    type Threaded = (Vec<(usize, usize, u64)>, Vec<Vec<u64>>, Vec<u64>, Vec<u64>);
+
+    /// Three learner groups (GQ(λ) λ = 0.4 uniform ties, 40 demons; TDC, 35
+    /// demons; GQ(λ) λ = 0.9 first ties in the per-demon layout, 20 demons)
+    /// on Mountain Car with a near goal (terminal steps), learning episodes
+    /// cut at 400 steps (traces cut by non-greedy actions and by time-outs),
+    /// evaluations of demons and ensembles across groups every 4 episodes,
+    /// on `threads` Horde threads.
+    fn threaded_run(threads: usize) -> Threaded {
+        let specs: Vec<Box<dyn LearnerSpec>> = vec![
+            Box::new(GqLambda::new(0.1, 0.0001, 0.99, 0.4).with_ties(GreedyTies::Uniform)),
+            Box::new(Tdc::new(0.1, 0.0001, 0.99)),
+            Box::new(
+                GqLambda::new(0.05, 0.001, 0.99, 0.9)
+                    .with_ties(GreedyTies::First)
+                    .with_layout(Layout::PerDemon),
+            ),
+        ];
+        let potentials: Vec<Box<dyn Potential>> = (0..3)
+            .map(|k| Box::new(TestPotential { k }) as Box<dyn Potential>)
+            .collect();
+        let mut demons = Vec::new();
+        for (g, n) in [(0usize, 40usize), (1, 35), (2, 20)] {
+            for i in 0..n {
+                demons.push(Demon {
+                    name: format!("g{g}/{i}"),
+                    potential: (i % 4 != 0).then_some(i % 3),
+                    scale: 1.0 + 7.0 * i as f64,
+                    learner: g,
+                });
+            }
+        }
+        // interleave the groups in demon order
+        demons.sort_by_key(|d| {
+            let i: usize = d.name[3..].parse().unwrap_or(0);
+            (i, d.learner)
+        });
+        let nd = demons.len();
+        let ensembles = vec![
+            Ensemble {
+                name: "rank".into(),
+                members: vec![90, 3, 47, 60, 1, 88],
+                rule: Box::new(Rank {}),
+            },
+            Ensemble {
+                name: "majority".into(),
+                members: (0..nd).collect(),
+                rule: Box::new(Majority {}),
+            },
+        ];
+        let pool = (threads > 1).then(|| {
+            Arc::new(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("a test pool"),
+            )
+        });
+        let refs: Vec<&dyn LearnerSpec> = specs.iter().map(|s| s.as_ref()).collect();
+        let mut horde = Horde::with_learners_on(
+            pool.clone(),
+            Box::new(mountain_car_tile_coder()),
+            &refs,
+            potentials,
+            demons,
+            ensembles,
+            TerminalPotential::Zero,
+            3,
+        );
+        // one runtime per chunk: 3, 3, 2 chunks on 3 threads
+        let expect = match threads {
+            1 => 3,
+            2 => 6,
+            _ => 8,
+        };
+        assert_eq!(horde.learners().count(), expect);
+        assert_eq!(horde.num_learner_groups(), 3);
+        let mut body = || {
+            let mut beh = run_rng(7, 0, Stream::Behaviour);
+            let mut eval = run_rng(7, 0, Stream::Evaluation);
+            let mut env = MountainCarDynamics::new();
+            env.goal = -0.3;
+            let mut evaluations = Vec::new();
+            let mut terminals = 0;
+            for episode in 1..=24 {
+                env.reset();
+                assert!(horde.begin_episode(&[env.x, env.v]).is_ok());
+                for _ in 0..400 {
+                    let a = beh.random_range(0..3usize);
+                    let done = env.step(a);
+                    terminals += usize::from(done);
+                    assert!(horde
+                        .learn(a, 1.0 / 3.0, -1.0, &[env.x, env.v], done)
+                        .is_ok());
+                    if done {
+                        break;
+                    }
+                }
+                if episode % 4 == 0 {
+                    let policies = (0..nd)
+                        .map(PolicyRef::Demon)
+                        .chain((0..2).map(PolicyRef::Ensemble));
+                    for (p, policy) in policies.enumerate() {
+                        let mut e = MountainCarDynamics::new();
+                        e.goal = -0.3;
+                        let mut hash = 0u64;
+                        let mut steps = 0;
+                        while steps < 300 {
+                            let a = horde.act(policy, &[e.x, e.v], &mut eval);
+                            let a = a.unwrap_or(usize::MAX);
+                            hash = hash.wrapping_mul(31).wrapping_add(a as u64 + 1);
+                            steps += 1;
+                            if e.step(a.min(2)) {
+                                break;
+                            }
+                        }
+                        evaluations.push((p, steps, hash));
+                    }
+                }
+            }
+            assert!(terminals > 5, "terminal steps: {terminals}");
+            evaluations
+        };
+        let evaluations = match &pool {
+            Some(p) => p.install(body),
+            None => body(),
+        };
+        let bits = |v: Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let weights = (0..nd)
+            .flat_map(|d| {
+                ["theta", "w"]
+                    .into_iter()
+                    .map(move |n| (d, n))
+                    .collect::<Vec<_>>()
+            })
+            .map(|(d, n)| bits(horde.weights(n, d).unwrap_or_default()))
+            .collect();
+        let rewards = bits(horde.last_rewards().to_vec());
+        let states = horde.save_learner_states().expect("built-in learners save");
+        assert_eq!(states.len(), 3);
+        let state_bits = states
+            .into_iter()
+            .flat_map(|s| s.arrays.into_iter().flat_map(|(_, v)| bits(v)))
+            .collect();
+        (evaluations, weights, rewards, state_bits)
+    }
+
+    #[test]
+    fn a_horde_gives_the_same_bits_on_any_number_of_threads() {
+        let one = threaded_run(1);
+        assert!(one.1.iter().any(|w| w.iter().any(|&b| b != 0)));
+        for threads in [2, 3] {
+            let many = threaded_run(threads);
+            assert_eq!(one.0, many.0, "evaluations differ on {threads} threads");
+            assert!(one.1 == many.1, "weights differ on {threads} threads");
+            assert!(one.2 == many.2, "rewards differ on {threads} threads");
+            assert!(one.3 == many.3, "saved states differ on {threads} threads");
+        }
+    }
+
+    #[test]
+    fn a_saved_state_loads_on_another_number_of_threads() {
+        // state saved by a 1-thread Horde after learning, loaded into a
+        // 3-thread one: every demon's weights come back
+        let build = |threads: usize| {
+            let pool = (threads > 1).then(|| {
+                Arc::new(
+                    rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .expect("a test pool"),
+                )
+            });
+            let spec = GqLambda::new(0.1, 0.0001, 0.99, 0.4);
+            let demons = (0..50)
+                .map(|i| Demon {
+                    name: format!("d{i}"),
+                    potential: Some(i % 3),
+                    scale: i as f64,
+                    learner: 0,
+                })
+                .collect();
+            let potentials: Vec<Box<dyn Potential>> = (0..3)
+                .map(|k| Box::new(TestPotential { k }) as Box<dyn Potential>)
+                .collect();
+            Horde::with_learners_on(
+                pool,
+                Box::new(mountain_car_tile_coder()),
+                &[&spec as &dyn LearnerSpec],
+                potentials,
+                demons,
+                Vec::new(),
+                TerminalPotential::Zero,
+                3,
+            )
+        };
+        let mut a = build(1);
+        let mut env = MountainCarDynamics::new();
+        let mut beh = run_rng(3, 0, Stream::Behaviour);
+        assert!(a.begin_episode(&[env.x, env.v]).is_ok());
+        for _ in 0..500 {
+            let act = beh.random_range(0..3usize);
+            let done = env.step(act);
+            assert!(a.learn(act, 1.0 / 3.0, -1.0, &[env.x, env.v], done).is_ok());
+        }
+        let saved = a.save_learner_states().expect("saves");
+        let mut b = build(3);
+        assert_eq!(b.learners().count(), 3);
+        assert!(b.load_learner_state(0, &saved[0]).is_ok());
+        for d in 0..50 {
+            assert_eq!(a.weights("theta", d), b.weights("theta", d));
+            assert_eq!(a.weights("w", d), b.weights("w", d));
+        }
+        assert_eq!(b.save_learner_states(), Some(saved));
     }
 }

@@ -286,6 +286,12 @@ impl LearnerSpec for GqLambda {
         true
     }
 
+    fn splits_demons(&self) -> bool {
+        // Both layouts compute each demon from its own column / block only
+        // (padding columns are exact zeros), and the state is per demon.
+        true
+    }
+
     fn build(&self, shape: LearnerShape) -> Box<dyn OffPolicyLearner> {
         // With one demon the per-demon code is the batched layout already
         // (one column), and has less overhead per step; f32 always takes

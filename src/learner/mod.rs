@@ -168,6 +168,21 @@ pub trait LearnerSpec: Send + Sync + Debug + dyn_clone::DynClone {
     fn can_checkpoint(&self) -> bool {
         false
     }
+
+    /// Whether a Horde may split this learner's demons into consecutive
+    /// chunks, each a runtime [`Self::build`] builds for the chunk's demons
+    /// alone, and update the chunks in parallel (on several threads:
+    /// `horde run --horde-threads`). True only if that changes no bit of any
+    /// demon's results: each demon's arithmetic must not depend on how many
+    /// other demons its runtime holds, and [`OffPolicyLearner::save_state`]
+    /// must hold each array as every demon's values one after the other
+    /// (as [`LearnerState::from_weights`] does), so that the chunks' states
+    /// concatenate into the state of one runtime and a checkpoint does not
+    /// depend on the thread count. The default is false: such a learner
+    /// always runs as one runtime on one thread.
+    fn splits_demons(&self) -> bool {
+        false
+    }
 }
 
 /// `Σ per_weight × weights × demons` bytes, saturating (for

@@ -177,6 +177,11 @@ impl LearnerSpec for QLambda {
         true
     }
 
+    fn splits_demons(&self) -> bool {
+        // Per-demon weights and traces; the state is per demon.
+        true
+    }
+
     fn build(&self, shape: LearnerShape) -> Box<dyn OffPolicyLearner> {
         Box::new(self.per_demon(shape))
     }

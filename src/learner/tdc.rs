@@ -198,6 +198,12 @@ impl LearnerSpec for Tdc {
         true
     }
 
+    fn splits_demons(&self) -> bool {
+        // Both layouts compute each demon from its own column / block only
+        // (padding columns are exact zeros), and the state is per demon.
+        true
+    }
+
     fn build(&self, shape: LearnerShape) -> Box<dyn OffPolicyLearner> {
         // With one demon the per-demon code is the batched layout already;
         // f32 always takes the batched code (the reference is f64).
