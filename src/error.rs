@@ -266,14 +266,6 @@ pub enum HordeError {
     /// see [`crate::experiment::Experiment::run_many_with`].
     #[error("cancelled: the runs completed before were kept, the runs in flight were abandoned")]
     Cancelled,
-    /// The thread pool a Horde's demons are updated on could not start.
-    #[error("cannot start {threads} Horde threads: {reason}; use fewer (--horde-threads)")]
-    ThreadPool {
-        /// The threads asked for.
-        threads: usize,
-        /// What the system said.
-        reason: String,
-    },
     /// A demon's weights became non-finite or exceeded `health.weight_bound`
     /// and `health.on_divergence = "stop"`.
     #[error("run {run}: demon `{demon}` diverged in learning episode {episode} (after {step} steps of that episode, {total_steps} in the run): a weight is {value:e}, beyond health.weight_bound = {bound:e}; lower the step sizes or the shaping scale, or set health.on_divergence = \"mark\" to record the demon as diverged and continue")]

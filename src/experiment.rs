@@ -26,14 +26,14 @@ use rand::Rng;
 use rand::SeedableRng;
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{mpsc, Arc};
+use std::sync::mpsc;
 
 /// The fewest demons (of learner groups that may be split,
 /// [`LearnerSpec::splits_demons`]) per Horde thread for which
 /// [`HordeThreads::Auto`] uses another thread: below it a step is too short
 /// for the hand-over between threads to pay (measured, docs/performance.md:
 /// one Horde of GQ(λ) demons on the Mountain Car features).
-pub const AUTO_DEMONS_PER_HORDE_THREAD: usize = 256;
+pub const AUTO_DEMONS_PER_HORDE_THREAD: usize = 512;
 
 /// How many threads each Horde updates its demons on (`horde run
 /// --horde-threads`). Results never depend on it (see [`crate::horde`]).
@@ -576,23 +576,6 @@ impl Experiment {
         }
     }
 
-    /// A thread pool of `threads` threads for [`Self::new_horde_on`]
-    /// (`None` for one thread).
-    pub fn horde_pool(threads: usize) -> Result<Option<Arc<rayon::ThreadPool>>> {
-        if threads <= 1 {
-            return Ok(None);
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .thread_name(|i| format!("horde-{i}"))
-            .build()
-            .map(|p| Some(Arc::new(p)))
-            .map_err(|e| HordeError::ThreadPool {
-                threads,
-                reason: e.to_string(),
-            })
-    }
-
     /// The (validated, bound) configuration.
     pub fn config(&self) -> &ExperimentConfig {
         &self.config
@@ -713,15 +696,15 @@ impl Experiment {
 
     /// A fresh Horde for one run (zero weights), on one thread.
     pub fn new_horde(&self) -> Horde {
-        self.new_horde_on(None)
+        self.new_horde_threads(1)
     }
 
-    /// A fresh Horde whose demons are updated on `pool` (see
-    /// [`Horde::with_learners_on`]; `None`: one thread). Same results.
-    pub fn new_horde_on(&self, pool: Option<Arc<rayon::ThreadPool>>) -> Horde {
+    /// A fresh Horde whose demons are updated on `threads` threads (see
+    /// [`Horde::with_learners_threads`]). Same results.
+    pub fn new_horde_threads(&self, threads: usize) -> Horde {
         let specs: Vec<&dyn LearnerSpec> = self.learners.iter().map(|(_, s)| s.as_ref()).collect();
-        Horde::with_learners_on(
-            pool,
+        Horde::with_learners_threads(
+            threads,
             self.features.clone(),
             &specs,
             self.potentials.clone(),
@@ -759,20 +742,20 @@ impl Experiment {
         out: Option<&std::path::Path>,
         cancel: Option<&AtomicBool>,
     ) -> Result<RunResult> {
-        self.run_on(run, out, cancel, None)
+        self.run_threads(run, out, cancel, 1)
     }
 
-    /// [`Self::run_with`] with the Horde's demons updated on `pool` (see
-    /// [`Self::new_horde_on`]); the same results on any pool. Call it from
-    /// inside the pool (`pool.install`) for cheap steps.
-    pub fn run_on(
+    /// [`Self::run_with`] with the Horde's demons updated on `threads`
+    /// threads (see [`Self::new_horde_threads`]); the same results on any
+    /// number.
+    pub fn run_threads(
         &self,
         run: usize,
         out: Option<&std::path::Path>,
         cancel: Option<&AtomicBool>,
-        pool: Option<&Arc<rayon::ThreadPool>>,
+        threads: usize,
     ) -> Result<RunResult> {
-        match self.run_inner(run, None, out, cancel, pool) {
+        match self.run_inner(run, None, out, cancel, threads) {
             Ok(Inner::Finished(r)) => Ok(r),
             Ok(Inner::Stopped { .. }) => Err(HordeError::Results(
                 "internal: a full run stopped early".into(),
@@ -786,7 +769,7 @@ impl Experiment {
     /// step after which a weight scan fails, and reports it.
     fn pinpoint(&self, run: usize, mut clean: u64, mut bad: u64) -> HordeError {
         let probe = |t: u64| -> std::result::Result<Probe, HordeError> {
-            match self.run_inner(run, Some(t), None, None, None) {
+            match self.run_inner(run, Some(t), None, None, 1) {
                 Ok(Inner::Stopped {
                     horde,
                     episode,
@@ -850,7 +833,7 @@ impl Experiment {
         until: Option<u64>,
         out: Option<&std::path::Path>,
         cancel: Option<&AtomicBool>,
-        pool: Option<&Arc<rayon::ThreadPool>>,
+        threads: usize,
     ) -> std::result::Result<Inner, Halt> {
         let seed = self.config.seed;
         let protocol = &self.config.protocol;
@@ -858,7 +841,7 @@ impl Experiment {
         let replay = until.is_some();
         let mut env = self.config.environment.clone();
         let mut eval_env = self.config.environment.clone();
-        let mut horde = self.new_horde_on(pool.cloned());
+        let mut horde = self.new_horde_threads(threads);
         let diagnose = self.config.output.diagnostics && !replay;
         let mut diagnostics = Vec::new();
         let mut scratch = Vec::new();
@@ -1207,30 +1190,16 @@ impl Experiment {
                 let tx = tx.clone();
                 let next = &next;
                 let stop = &stop;
-                scope.spawn(move || {
-                    // One pool per worker, for all its runs; each run runs
-                    // inside it, so that a step's hand-over is cheap.
-                    let pool = match Self::horde_pool(par.horde_threads) {
-                        Ok(p) => p,
-                        Err(e) => {
-                            let _ = tx.send(Err(e));
-                            return;
-                        }
-                    };
-                    loop {
-                        if stop.load(Ordering::Relaxed) || cancel.load(Ordering::Relaxed) {
-                            break;
-                        }
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(&run) = runs.get(i) else { break };
-                        let r = match &pool {
-                            Some(p) => p.install(|| self.run_on(run, out, Some(cancel), Some(p))),
-                            None => self.run_with(run, out, Some(cancel)),
-                        };
-                        let failed = r.is_err();
-                        if tx.send(r).is_err() || failed {
-                            break;
-                        }
+                scope.spawn(move || loop {
+                    if stop.load(Ordering::Relaxed) || cancel.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&run) = runs.get(i) else { break };
+                    let r = self.run_threads(run, out, Some(cancel), par.horde_threads);
+                    let failed = r.is_err();
+                    if tx.send(r).is_err() || failed {
+                        break;
                     }
                 });
             }

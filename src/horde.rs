@@ -14,12 +14,17 @@
 //! its members' action values group by group, in one
 //! [`OffPolicyLearner::q_members`] pass per group.
 //!
-//! **Threads.** A Horde built on a thread pool ([`Horde::with_learners_on`])
-//! splits every group whose spec allows it ([`LearnerSpec::splits_demons`])
-//! into one chunk of consecutive demons per thread ([`chunk_sizes`]), each
-//! its own runtime, and updates the chunks in parallel within each step
-//! (the features, potentials and behaviour probability are computed once,
-//! before). Since each demon's arithmetic is its own, every demon's weights,
+//! **Threads.** A Horde built for several threads
+//! ([`Horde::with_learners_threads`]) splits every group whose spec allows it
+//! ([`LearnerSpec::splits_demons`]) into one chunk of consecutive demons per
+//! thread ([`chunk_sizes`]), each its own runtime, and updates the chunks in
+//! parallel within each step (the features, potentials and behaviour
+//! probability are computed once, before): chunk `j` of every group on
+//! thread `j`, the calling thread doing chunk 0 and persistent worker
+//! threads the others. A worker waits for the next step spinning (a step
+//! hand-over then costs well under a microsecond) and parks after
+//! [`SPIN_BEFORE_PARK`] without one (during evaluations), so an idle
+//! Horde does not hold a core. Since each demon's arithmetic is its own, every demon's weights,
 //! action values and curves are the same bits on any number of threads; the
 //! per-demon API and the checkpointed state (one per group, the chunks'
 //! concatenated) do not depend on it either.
@@ -28,12 +33,17 @@ use crate::error::FeatureError;
 use crate::features::FeatureMap;
 use crate::gvf::{Cumulant, LearnedPotential, PredictionDemon, TargetPolicy};
 use crate::learner::{LearnerShape, LearnerSpec, OffPolicyLearner, Transition};
-use crate::potential::{shaping, Potential, TerminalPotential};
+use crate::potential::{shaping as shaping_of, Potential, TerminalPotential};
 use crate::voting::{argmax_random_ties, VotingRule};
 use rand::Rng;
-use rayon::prelude::*;
-use std::ops::Range;
-use std::sync::Arc;
+use std::ops::{Deref, DerefMut, Range};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::time::{Duration, Instant};
+
+/// How long a Horde's worker thread spins waiting for the next step
+/// before it parks (see the module documentation).
+pub const SPIN_BEFORE_PARK: Duration = Duration::from_micros(500);
 
 /// A chunk of a split learner group holds a whole multiple of this many
 /// demons (but the last): 16 f64 or f32 columns are whole 64-byte vectors,
@@ -97,17 +107,279 @@ pub enum PolicyRef {
     Ensemble(usize),
 }
 
+/// A learner runtime and its demons' rewards of the last transition.
+#[derive(Debug)]
+struct Chunk {
+    learner: Box<dyn OffPolicyLearner>,
+    /// Per demon (column): its shaped reward of the last transition.
+    rewards: Vec<f64>,
+}
+
+impl Chunk {
+    /// Shapes every column's reward of the transition `t` (`t.rewards` is
+    /// ignored), then updates the runtime.
+    fn step(&mut self, gamma: f64, shaping: &[(Option<usize>, f64)], input: &StepInput) {
+        for (r, &(potential, scale)) in self.rewards.iter_mut().zip(shaping) {
+            *r = match potential {
+                None => input.reward,
+                Some(i) => {
+                    input.reward
+                        + scale
+                            * shaping_of(
+                                gamma,
+                                input.phi[i],
+                                input.phi_next[i],
+                                input.terminated,
+                                input.terminal_potential,
+                            )
+                }
+            };
+        }
+        self.learner.update(&Transition {
+            active: &input.x,
+            action: input.action,
+            behaviour_prob: input.behaviour_prob,
+            rewards: &self.rewards,
+            next_active: &input.x_next,
+            terminal: input.terminated,
+        });
+    }
+}
+
+/// Where a block's runtime lives: with the Horde (updated on the calling
+/// thread), or shared with the worker thread that updates it.
+#[derive(Debug)]
+enum Slot {
+    Local(Chunk),
+    Shared(Arc<Mutex<Chunk>>),
+}
+
+/// A read of a block's [`Chunk`] (a worker holds a shared one only while
+/// it updates it, and the Horde waits for that, so this never blocks).
+enum ChunkRef<'a> {
+    Local(&'a Chunk),
+    Shared(MutexGuard<'a, Chunk>),
+}
+
+impl Deref for ChunkRef<'_> {
+    type Target = Chunk;
+    fn deref(&self) -> &Chunk {
+        match self {
+            ChunkRef::Local(c) => c,
+            ChunkRef::Shared(g) => g,
+        }
+    }
+}
+
+/// A write of a block's [`Chunk`].
+enum ChunkMut<'a> {
+    Local(&'a mut Chunk),
+    Shared(MutexGuard<'a, Chunk>),
+}
+
+impl Deref for ChunkMut<'_> {
+    type Target = Chunk;
+    fn deref(&self) -> &Chunk {
+        match self {
+            ChunkMut::Local(c) => c,
+            ChunkMut::Shared(g) => g,
+        }
+    }
+}
+
+impl DerefMut for ChunkMut<'_> {
+    fn deref_mut(&mut self) -> &mut Chunk {
+        match self {
+            ChunkMut::Local(c) => c,
+            ChunkMut::Shared(g) => g,
+        }
+    }
+}
+
 /// One learner runtime and the demons it learns: a learner group, or one
 /// chunk of a split group.
 #[derive(Debug)]
 struct Block {
-    learner: Box<dyn OffPolicyLearner>,
+    slot: Slot,
     /// The discount of its learner (shaping uses it too).
     gamma: f64,
     /// The global indices of its demons, in column order.
     demons: Vec<usize>,
-    /// Per demon (column): its shaped reward of the last transition.
-    rewards: Vec<f64>,
+    /// Per demon (column): its potential and scale.
+    shaping: Vec<(Option<usize>, f64)>,
+}
+
+impl Block {
+    fn chunk(&self) -> ChunkRef<'_> {
+        match &self.slot {
+            Slot::Local(c) => ChunkRef::Local(c),
+            Slot::Shared(m) => ChunkRef::Shared(m.lock().unwrap_or_else(PoisonError::into_inner)),
+        }
+    }
+
+    /// A shared block's chunk through its lock (a local one's is
+    /// [`Self::chunk_mut`]).
+    fn chunk_mut_shared(&self) -> Option<MutexGuard<'_, Chunk>> {
+        match &self.slot {
+            Slot::Shared(m) => Some(m.lock().unwrap_or_else(PoisonError::into_inner)),
+            Slot::Local(_) => None,
+        }
+    }
+
+    fn chunk_mut(&mut self) -> ChunkMut<'_> {
+        match &mut self.slot {
+            Slot::Local(c) => ChunkMut::Local(c),
+            Slot::Shared(m) => ChunkMut::Shared(m.lock().unwrap_or_else(PoisonError::into_inner)),
+        }
+    }
+}
+
+/// What every block's update needs of one transition (a copy for the
+/// workers).
+#[derive(Clone, Debug, Default)]
+struct StepInput {
+    x: Vec<usize>,
+    x_next: Vec<usize>,
+    phi: Vec<f64>,
+    phi_next: Vec<f64>,
+    action: usize,
+    behaviour_prob: f64,
+    reward: f64,
+    terminated: bool,
+    terminal_potential: TerminalPotential,
+}
+
+/// What the Horde and its worker threads share.
+#[derive(Debug, Default)]
+struct Shared {
+    input: Mutex<StepInput>,
+    /// Steps posted so far.
+    posted: AtomicU64,
+    /// Block updates finished so far, summed over the workers.
+    done: AtomicU64,
+    shutdown: AtomicBool,
+}
+
+/// One worker thread: its handle and whether it is parked.
+#[derive(Debug)]
+struct Worker {
+    handle: Option<std::thread::JoinHandle<()>>,
+    parked: Arc<AtomicBool>,
+}
+
+/// The worker threads of a Horde on several threads.
+#[derive(Debug)]
+struct Workers {
+    shared: Arc<Shared>,
+    workers: Vec<Worker>,
+}
+
+/// A worker's own blocks: runtime, γ and per-column shaping.
+type WorkerBlocks = Vec<(Arc<Mutex<Chunk>>, f64, Vec<(Option<usize>, f64)>)>;
+
+impl Workers {
+    /// Starts one worker per entry of `blocks` (those it updates); a
+    /// worker that cannot start leaves its blocks `None` in `failed`.
+    fn start(blocks: Vec<WorkerBlocks>) -> (Self, Vec<WorkerBlocks>) {
+        let shared = Arc::new(Shared::default());
+        let mut workers = Vec::new();
+        let mut failed = Vec::new();
+        for (i, mine) in blocks.into_iter().enumerate() {
+            let parked = Arc::new(AtomicBool::new(false));
+            let (sh, pk) = (Arc::clone(&shared), Arc::clone(&parked));
+            let keep = mine.clone();
+            let spawned = std::thread::Builder::new()
+                .name(format!("horde-{}", i + 1))
+                .spawn(move || worker_loop(&sh, &pk, &mine));
+            match spawned {
+                Ok(handle) => workers.push(Worker {
+                    handle: Some(handle),
+                    parked,
+                }),
+                Err(_) => failed.push(keep),
+            }
+        }
+        (Self { shared, workers }, failed)
+    }
+
+    /// Posts a step (its input already written) and wakes parked workers.
+    fn post(&self) {
+        self.shared.posted.fetch_add(1, Ordering::SeqCst);
+        for w in &self.workers {
+            if w.parked.load(Ordering::SeqCst) {
+                if let Some(h) = &w.handle {
+                    h.thread().unpark();
+                }
+            }
+        }
+    }
+
+    /// Waits until every worker has finished `blocks` block updates in all.
+    fn wait(&self, blocks: u64) {
+        let start = Instant::now();
+        let mut spins = 0u32;
+        while self.shared.done.load(Ordering::Acquire) < blocks {
+            spins = spins.wrapping_add(1);
+            if spins % 1024 == 0 && start.elapsed() > Duration::from_millis(2) {
+                std::thread::yield_now();
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+    }
+}
+
+impl Drop for Workers {
+    fn drop(&mut self) {
+        self.shared.shutdown.store(true, Ordering::SeqCst);
+        for w in &mut self.workers {
+            if let Some(h) = w.handle.take() {
+                h.thread().unpark();
+                let _ = h.join();
+            }
+        }
+    }
+}
+
+/// A worker thread: waits for each posted step (spinning, then parked),
+/// updates its blocks, reports them done.
+fn worker_loop(shared: &Shared, parked: &AtomicBool, mine: &WorkerBlocks) {
+    let mut seen = 0u64;
+    loop {
+        let start = Instant::now();
+        let mut spins = 0u32;
+        loop {
+            if shared.shutdown.load(Ordering::Acquire) {
+                return;
+            }
+            if shared.posted.load(Ordering::Acquire) > seen {
+                break;
+            }
+            spins = spins.wrapping_add(1);
+            if spins % 256 == 0 && start.elapsed() > SPIN_BEFORE_PARK {
+                parked.store(true, Ordering::SeqCst);
+                if shared.posted.load(Ordering::SeqCst) == seen
+                    && !shared.shutdown.load(Ordering::SeqCst)
+                {
+                    std::thread::park();
+                }
+                parked.store(false, Ordering::SeqCst);
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+        seen += 1;
+        {
+            let input = shared.input.lock().unwrap_or_else(PoisonError::into_inner);
+            for (chunk, gamma, shaping) in mine {
+                chunk
+                    .lock()
+                    .unwrap_or_else(PoisonError::into_inner)
+                    .step(*gamma, shaping, &input);
+            }
+        }
+        shared.done.fetch_add(mine.len() as u64, Ordering::Release);
+    }
 }
 
 /// The opt-in learning diagnostics of a Horde (see
@@ -142,9 +414,10 @@ impl TdStats {
     ) {
         for b in blocks {
             let n = b.demons.len() * na;
-            b.learner.q_all(x, &mut self.q_s[..n]);
+            let c = b.chunk();
+            c.learner.q_all(x, &mut self.q_s[..n]);
             if !terminated {
-                b.learner.q_all(x_next, &mut self.q_next[..n]);
+                c.learner.q_all(x_next, &mut self.q_next[..n]);
             }
             for (col, &d) in b.demons.iter().enumerate() {
                 self.q_sa[d] = self.q_s[col * na + action];
@@ -201,16 +474,23 @@ pub struct Horde {
     /// Per learner group (in spec order, groups without demons left out):
     /// its blocks, consecutive (one unless split over threads).
     groups: Vec<Range<usize>>,
-    /// The pool the blocks are updated on in parallel; `None` (one thread)
-    /// unless built on one and there are several blocks.
-    pool: Option<Arc<rayon::ThreadPool>>,
+    /// The worker threads that update the shared blocks (none on one
+    /// thread), and the number of shared blocks.
+    workers: Option<Workers>,
+    shared_blocks: u64,
+    /// Block updates the workers have been given so far.
+    given: u64,
+    /// Shared blocks the calling thread updates (their worker did not
+    /// start).
+    local_shared: Vec<usize>,
+    /// The step's input for the workers (kept here between steps).
+    input: StepInput,
     /// Per demon: (block, column).
     place: Vec<(usize, usize)>,
     potentials: Vec<Box<dyn Potential>>,
     demons: Vec<Demon>,
     ensembles: Vec<Ensemble>,
     ensemble_parts: Vec<EnsembleParts>,
-    terminal_potential: TerminalPotential,
     num_actions: usize,
     // per-step scratch, allocated once
     x: Vec<usize>,
@@ -278,8 +558,8 @@ impl Horde {
         terminal_potential: TerminalPotential,
         num_actions: usize,
     ) -> Self {
-        Self::with_learners_on(
-            None,
+        Self::with_learners_threads(
+            1,
             features,
             specs,
             potentials,
@@ -290,17 +570,17 @@ impl Horde {
         )
     }
 
-    /// [`Self::with_learners`] on the thread pool `pool`: every group whose
-    /// spec [splits its demons](LearnerSpec::splits_demons) is built as one
-    /// runtime per chunk of [`chunk_sizes`]`(demons, pool threads)`, and
-    /// [`Self::learn`] updates all chunks of all groups in parallel on the
-    /// pool. The results are the same bits as on one thread. `learn` is
-    /// cheapest when called from inside the pool (`pool.install`: the
-    /// runner runs each run there); from another thread each step also
-    /// hands the work to the pool and waits for it. `None` is one thread.
+    /// [`Self::with_learners`] on `threads` threads: every group whose spec
+    /// [splits its demons](LearnerSpec::splits_demons) is built as one
+    /// runtime per chunk of [`chunk_sizes`]`(demons, threads)`, chunk `j`
+    /// updated by thread `j` in [`Self::learn`] (chunk 0 by the calling
+    /// thread, the others by `threads − 1` worker threads the Horde starts
+    /// and stops when dropped; see the module documentation). The results
+    /// are the same bits as on one thread. A worker that the system cannot
+    /// start leaves its chunks to the calling thread.
     #[allow(clippy::too_many_arguments)]
-    pub fn with_learners_on(
-        pool: Option<Arc<rayon::ThreadPool>>,
+    pub fn with_learners_threads(
+        threads: usize,
         features: Box<dyn FeatureMap>,
         specs: &[&dyn LearnerSpec],
         potentials: Vec<Box<dyn Potential>>,
@@ -309,11 +589,14 @@ impl Horde {
         terminal_potential: TerminalPotential,
         num_actions: usize,
     ) -> Self {
-        let threads = pool.as_ref().map_or(1, |p| p.current_num_threads());
+        let threads = threads.max(1);
         let last = specs.len().saturating_sub(1);
         let mut place = vec![(0, 0); demons.len()];
         let mut blocks = Vec::new();
         let mut groups = Vec::new();
+        // per block, the thread that updates it
+        let mut owner = Vec::new();
+        let mut for_workers: Vec<WorkerBlocks> = vec![Vec::new(); threads - 1];
         for (k, spec) in specs.iter().enumerate() {
             let ids: Vec<usize> = (0..demons.len())
                 .filter(|&d| demons[d].learner.min(last) == k)
@@ -328,7 +611,7 @@ impl Horde {
             };
             let first = blocks.len();
             let mut at = 0;
-            for size in sizes {
+            for (j, size) in sizes.into_iter().enumerate() {
                 let chunk = ids[at..at + size].to_vec();
                 at += size;
                 let shape = LearnerShape {
@@ -340,16 +623,52 @@ impl Horde {
                 for (col, &d) in chunk.iter().enumerate() {
                     place[d] = (blocks.len(), col);
                 }
-                blocks.push(Block {
+                let shaping: Vec<(Option<usize>, f64)> = chunk
+                    .iter()
+                    .map(|&d| (demons[d].potential, demons[d].scale))
+                    .collect();
+                let c = Chunk {
                     learner: spec.build(shape),
-                    gamma: spec.gamma(),
                     rewards: vec![0.0; chunk.len()],
+                };
+                let slot = if j == 0 {
+                    Slot::Local(c)
+                } else {
+                    let m = Arc::new(Mutex::new(c));
+                    for_workers[j - 1].push((Arc::clone(&m), spec.gamma(), shaping.clone()));
+                    Slot::Shared(m)
+                };
+                owner.push(j);
+                blocks.push(Block {
+                    slot,
+                    gamma: spec.gamma(),
                     demons: chunk,
+                    shaping,
                 });
             }
             groups.push(first..blocks.len());
         }
-        let pool = pool.filter(|_| blocks.len() > 1);
+        // Blocks a worker that could not start would update go to the
+        // calling thread (through their lock).
+        let mut local_shared = Vec::new();
+        let live: Vec<WorkerBlocks> = for_workers.into_iter().filter(|w| !w.is_empty()).collect();
+        let (workers, shared_blocks) = if live.is_empty() {
+            (None, 0)
+        } else {
+            let (w, failed) = Workers::start(live);
+            for f in &failed {
+                for (m, _, _) in f {
+                    if let Some(b) = blocks
+                        .iter()
+                        .position(|b| matches!(&b.slot, Slot::Shared(x) if Arc::ptr_eq(x, m)))
+                    {
+                        local_shared.push(b);
+                    }
+                }
+            }
+            let shared = owner.iter().filter(|&&o| o > 0).count() - local_shared.len();
+            (Some(w), shared as u64)
+        };
         let ensemble_parts = ensembles
             .iter()
             .map(|e| {
@@ -396,16 +715,27 @@ impl Horde {
             pred_gamma: Vec::new(),
             pred_rho: Vec::new(),
             td_stats: None,
+            input: StepInput {
+                x: vec![0; na],
+                x_next: vec![0; na],
+                phi: vec![0.0; potentials.len()],
+                phi_next: vec![0.0; potentials.len()],
+                behaviour_prob: 1.0,
+                terminal_potential,
+                ..StepInput::default()
+            },
+            local_shared,
             features,
             blocks,
             groups,
-            pool,
+            workers,
+            shared_blocks,
+            given: 0,
             place,
             potentials,
             demons,
             ensembles,
             ensemble_parts,
-            terminal_potential,
             num_actions,
         }
     }
@@ -467,7 +797,7 @@ impl Horde {
                 LearnedPotential::Value(d) => {
                     let (b, col) = self.place[d];
                     let q = &mut self.q_eval[..na];
-                    self.blocks[b].learner.q_values(col, active, q);
+                    self.blocks[b].chunk().learner.q_values(col, active, q);
                     q.iter().copied().fold(f64::NEG_INFINITY, f64::max)
                 }
             };
@@ -496,6 +826,7 @@ impl Horde {
                     PolicyRef::Demon(d) => {
                         let (b, col) = self.place[d];
                         self.blocks[b]
+                            .chunk()
                             .learner
                             .q_values(col, &self.x, &mut self.prefs);
                     }
@@ -557,14 +888,19 @@ impl Horde {
         &self.ensembles
     }
 
-    /// The learner runtimes, each with the global indices of its demons in
-    /// column order (demon `demons[c]` is the runtime's demon `c`): one per
-    /// learner group, or, for a group split over threads, one per chunk
-    /// (see [`Self::with_learners_on`]).
-    pub fn learners(&self) -> impl Iterator<Item = (&dyn OffPolicyLearner, &[usize])> {
-        self.blocks
-            .iter()
-            .map(|b| (b.learner.as_ref(), b.demons.as_slice()))
+    /// Calls `f` on every learner runtime with the global indices of its
+    /// demons in column order (demon `demons[c]` is the runtime's demon
+    /// `c`): one per learner group, or, for a group split over threads, one
+    /// per chunk (see [`Self::with_learners_threads`]).
+    pub fn for_each_learner(&self, mut f: impl FnMut(&dyn OffPolicyLearner, &[usize])) {
+        for b in &self.blocks {
+            f(b.chunk().learner.as_ref(), &b.demons);
+        }
+    }
+
+    /// The number of learner runtimes (see [`Self::for_each_learner`]).
+    pub fn num_runtimes(&self) -> usize {
+        self.blocks.len()
     }
 
     /// Number of actions.
@@ -577,12 +913,6 @@ impl Horde {
         self.blocks[self.place[demon].0].gamma
     }
 
-    /// The learner runtime of `demon` and its column in it.
-    fn learner_of(&self, demon: usize) -> (&dyn OffPolicyLearner, usize) {
-        let (b, col) = self.place[demon];
-        (self.blocks[b].learner.as_ref(), col)
-    }
-
     /// Weight vector `name` (see [`OffPolicyLearner::weight_names`]) of
     /// demon `demon`, action-major; `None` if its learner does not expose
     /// it or `demon` is out of range. Not the hot path (it allocates).
@@ -590,15 +920,16 @@ impl Horde {
         if demon >= self.demons.len() {
             return None;
         }
-        let (l, col) = self.learner_of(demon);
-        let mut out = vec![0.0; l.shape().num_weights()];
-        l.read_weights(name, col, &mut out).then_some(out)
+        let (b, col) = self.place[demon];
+        let c = self.blocks[b].chunk();
+        let mut out = vec![0.0; c.learner.shape().num_weights()];
+        c.learner.read_weights(name, col, &mut out).then_some(out)
     }
 
     /// The names of the weight vectors of demon `demon`'s learner.
     pub fn weight_names(&self, demon: usize) -> &'static [&'static str] {
         match self.place.get(demon) {
-            Some(&(b, _)) => self.blocks[b].learner.weight_names(),
+            Some(&(b, _)) => self.blocks[b].chunk().learner.weight_names(),
             None => &[],
         }
     }
@@ -607,7 +938,10 @@ impl Horde {
     /// [`OffPolicyLearner::write_weights`]); false if refused.
     pub fn write_weights(&mut self, name: &str, demon: usize, values: &[f64]) -> bool {
         match self.place.get(demon) {
-            Some(&(b, col)) => self.blocks[b].learner.write_weights(name, col, values),
+            Some(&(b, col)) => self.blocks[b]
+                .chunk_mut()
+                .learner
+                .write_weights(name, col, values),
             None => false,
         }
     }
@@ -628,7 +962,7 @@ impl Horde {
             .map(|r| {
                 let mut merged: Option<crate::learner::LearnerState> = None;
                 for b in &self.blocks[r.clone()] {
-                    let s = b.learner.save_state()?;
+                    let s = b.chunk().learner.save_state()?;
                     match merged.as_mut() {
                         None => merged = Some(s),
                         Some(m) => {
@@ -658,7 +992,7 @@ impl Horde {
             return Err(format!("there is no learner {k}"));
         };
         if r.len() == 1 {
-            return self.blocks[r.start].learner.load_state(state);
+            return self.blocks[r.start].chunk_mut().learner.load_state(state);
         }
         let total: usize = self.blocks[r.clone()].iter().map(|b| b.demons.len()).sum();
         let mut at = 0;
@@ -676,7 +1010,7 @@ impl Horde {
                 part.arrays
                     .push((name.clone(), values[at * per..(at + n) * per].to_vec()));
             }
-            b.learner.load_state(&part)?;
+            b.chunk_mut().learner.load_state(&part)?;
             at += n;
         }
         Ok(())
@@ -694,7 +1028,8 @@ impl Horde {
                 .iter()
                 .map(|&d| skip.get(d).copied().unwrap_or(false))
                 .collect();
-            if let Some((col, v)) = b.learner.find_unhealthy(bound, &local) {
+            let found_here = b.chunk().learner.find_unhealthy(bound, &local);
+            if let Some((col, v)) = found_here {
                 let d = b.demons[col];
                 if found.is_none_or(|(f, _)| d < f) {
                     found = Some((d, v));
@@ -711,7 +1046,7 @@ impl Horde {
             *slot = p.value(obs);
         }
         for b in &mut self.blocks {
-            b.learner.start_episode();
+            b.chunk_mut().learner.start_episode();
         }
         if !self.predictions.is_empty() || !self.learned.is_empty() {
             self.learned_values(false);
@@ -752,37 +1087,50 @@ impl Horde {
                 self.num_actions,
             );
         }
-        let (demons, phi, phi_next) = (&self.demons, &self.phi, &self.phi_next);
-        let (x, x_next, tp) = (&self.x, &self.x_next, self.terminal_potential);
-        // One block's step: its demons' shaped rewards, then its update.
-        let step = |b: &mut Block| {
-            for (r, &d) in b.rewards.iter_mut().zip(&b.demons) {
-                let demon = &demons[d];
-                *r = match demon.potential {
-                    None => reward,
-                    Some(i) => {
-                        reward + demon.scale * shaping(b.gamma, phi[i], phi_next[i], terminated, tp)
+        let input = &mut self.input;
+        input.x.copy_from_slice(&self.x);
+        input.x_next.copy_from_slice(&self.x_next);
+        input.phi.copy_from_slice(&self.phi);
+        input.phi_next.copy_from_slice(&self.phi_next);
+        input.action = action;
+        input.behaviour_prob = behaviour_prob;
+        input.reward = reward;
+        input.terminated = terminated;
+        match &self.workers {
+            None => {
+                for b in &mut self.blocks {
+                    if let Slot::Local(c) = &mut b.slot {
+                        c.step(b.gamma, &b.shaping, input);
                     }
-                };
+                }
             }
-            b.learner.update(&Transition {
-                active: x,
-                action,
-                behaviour_prob,
-                rewards: &b.rewards,
-                next_active: x_next,
-                terminal: terminated,
-            });
-        };
-        match &self.pool {
-            Some(pool) => {
-                let blocks = &mut self.blocks;
-                pool.install(|| blocks.par_iter_mut().with_max_len(1).for_each(step));
+            Some(w) => {
+                // The workers' copy of the input, then their go; the
+                // calling thread meanwhile updates its own blocks.
+                w.shared
+                    .input
+                    .lock()
+                    .unwrap_or_else(PoisonError::into_inner)
+                    .clone_from(input);
+                w.post();
+                self.given += self.shared_blocks;
+                for b in &mut self.blocks {
+                    if let Slot::Local(c) = &mut b.slot {
+                        c.step(b.gamma, &b.shaping, input);
+                    }
+                }
+                for &i in &self.local_shared {
+                    let b = &self.blocks[i];
+                    if let Some(mut c) = b.chunk_mut_shared() {
+                        c.step(b.gamma, &b.shaping, input);
+                    }
+                }
+                w.wait(self.given);
             }
-            None => self.blocks.iter_mut().for_each(step),
         }
         for b in &self.blocks {
-            for (&r, &d) in b.rewards.iter().zip(&b.demons) {
+            let c = b.chunk();
+            for (&r, &d) in c.rewards.iter().zip(&b.demons) {
                 self.rewards[d] = r;
             }
         }
@@ -846,7 +1194,8 @@ impl Horde {
         let Some(&(b, col)) = self.place.get(demon) else {
             return f64::NAN;
         };
-        let l = self.blocks[b].learner.as_ref();
+        let c = self.blocks[b].chunk();
+        let l = c.learner.as_ref();
         let Some(name) = l.weight_names().first() else {
             return f64::NAN;
         };
@@ -871,7 +1220,10 @@ impl Horde {
     ) -> Result<(), FeatureError> {
         self.features.active(obs, &mut self.x_eval)?;
         let (b, col) = self.place[demon];
-        self.blocks[b].learner.q_values(col, &self.x_eval, out);
+        self.blocks[b]
+            .chunk()
+            .learner
+            .q_values(col, &self.x_eval, out);
         Ok(())
     }
 
@@ -881,7 +1233,7 @@ impl Horde {
         self.features.active(obs, &mut self.x_eval)?;
         let na = self.num_actions;
         if let [b] = self.blocks.as_slice() {
-            b.learner.q_all(&self.x_eval, out);
+            b.chunk().learner.q_all(&self.x_eval, out);
             return Ok(());
         }
         for b in &self.blocks {
@@ -890,7 +1242,7 @@ impl Horde {
                 self.q_part.resize(need, 0.0);
             }
             let part = &mut self.q_part[..need];
-            b.learner.q_all(&self.x_eval, part);
+            b.chunk().learner.q_all(&self.x_eval, part);
             for (c, &d) in b.demons.iter().enumerate() {
                 out[d * na..(d + 1) * na].copy_from_slice(&part[c * na..(c + 1) * na]);
             }
@@ -909,11 +1261,14 @@ impl Horde {
         // members (a batched learner reads each row once), in the
         // ensemble's member order.
         match self.ensemble_parts[e].parts.as_slice() {
-            [(b, cols, _)] => self.blocks[*b].learner.q_members(cols, active, q),
+            [(b, cols, _)] => self.blocks[*b].chunk().learner.q_members(cols, active, q),
             parts => {
                 for (b, cols, pos) in parts {
                     let part = &mut self.q_part[..cols.len() * na];
-                    self.blocks[*b].learner.q_members(cols, active, part);
+                    self.blocks[*b]
+                        .chunk()
+                        .learner
+                        .q_members(cols, active, part);
                     for (k, &p) in pos.iter().enumerate() {
                         q[p * na..(p + 1) * na].copy_from_slice(&part[k * na..(k + 1) * na]);
                     }
@@ -929,7 +1284,7 @@ impl Horde {
             let parts = &mut self.q_parts[..ens.members.len() * stride];
             for (pos, &m) in ens.members.iter().enumerate() {
                 let (b, col) = self.place[m];
-                self.blocks[b].learner.q_parts(
+                self.blocks[b].chunk().learner.q_parts(
                     col,
                     active,
                     &mut parts[pos * stride..(pos + 1) * stride],
@@ -955,7 +1310,10 @@ impl Horde {
             PolicyRef::Demon(d) => {
                 let q = &mut self.q_eval[..na];
                 let (b, col) = self.place[d];
-                self.blocks[b].learner.q_values(col, &self.x_eval, q);
+                self.blocks[b]
+                    .chunk()
+                    .learner
+                    .q_values(col, &self.x_eval, q);
                 Ok(argmax_random_ties(q, rng))
             }
             PolicyRef::Ensemble(e) => {
@@ -1183,17 +1541,9 @@ mod tests {
                 rule: Box::new(Majority {}),
             },
         ];
-        let pool = (threads > 1).then(|| {
-            Arc::new(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .expect("a test pool"),
-            )
-        });
         let refs: Vec<&dyn LearnerSpec> = specs.iter().map(|s| s.as_ref()).collect();
-        let mut horde = Horde::with_learners_on(
-            pool.clone(),
+        let mut horde = Horde::with_learners_threads(
+            threads,
             Box::new(mountain_car_tile_coder()),
             &refs,
             potentials,
@@ -1208,9 +1558,9 @@ mod tests {
             2 => 6,
             _ => 8,
         };
-        assert_eq!(horde.learners().count(), expect);
+        assert_eq!(horde.num_runtimes(), expect);
         assert_eq!(horde.num_learner_groups(), 3);
-        let mut body = || {
+        let evaluations = {
             let mut beh = run_rng(7, 0, Stream::Behaviour);
             let mut eval = run_rng(7, 0, Stream::Evaluation);
             let mut env = MountainCarDynamics::new();
@@ -1256,10 +1606,6 @@ mod tests {
             assert!(terminals > 5, "terminal steps: {terminals}");
             evaluations
         };
-        let evaluations = match &pool {
-            Some(p) => p.install(body),
-            None => body(),
-        };
         let bits = |v: Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         let weights = (0..nd)
             .flat_map(|d| {
@@ -1298,14 +1644,6 @@ mod tests {
         // state saved by a 1-thread Horde after learning, loaded into a
         // 3-thread one: every demon's weights come back
         let build = |threads: usize| {
-            let pool = (threads > 1).then(|| {
-                Arc::new(
-                    rayon::ThreadPoolBuilder::new()
-                        .num_threads(threads)
-                        .build()
-                        .expect("a test pool"),
-                )
-            });
             let spec = GqLambda::new(0.1, 0.0001, 0.99, 0.4);
             let demons = (0..50)
                 .map(|i| Demon {
@@ -1318,8 +1656,8 @@ mod tests {
             let potentials: Vec<Box<dyn Potential>> = (0..3)
                 .map(|k| Box::new(TestPotential { k }) as Box<dyn Potential>)
                 .collect();
-            Horde::with_learners_on(
-                pool,
+            Horde::with_learners_threads(
+                threads,
                 Box::new(mountain_car_tile_coder()),
                 &[&spec as &dyn LearnerSpec],
                 potentials,
@@ -1340,7 +1678,7 @@ mod tests {
         }
         let saved = a.save_learner_states().expect("saves");
         let mut b = build(3);
-        assert_eq!(b.learners().count(), 3);
+        assert_eq!(b.num_runtimes(), 3);
         assert!(b.load_learner_state(0, &saved[0]).is_ok());
         for d in 0..50 {
             assert_eq!(a.weights("theta", d), b.weights("theta", d));

@@ -16,6 +16,7 @@
 //! | [`cart_pole_learner_table`] | the same at 1 to 256 demons on the Cart-Pole features |
 //! | [`environment_table`] | environment steps per second of every environment plugin |
 //! | [`suite`] | runs per second of the paper's Mountain Car suite on every core |
+//! | [`scale::scale_table`] | memory bandwidth, one Horde of 16 to 65 536 GQ(λ) demons on 1 and 2 threads (f64, f32), each as a fraction of its roofline |
 //!
 //! ```
 //! use horde_bench::{learner_throughput, mountain_car_stream, paper_learner};
@@ -51,6 +52,8 @@ use std::time::{Duration, Instant};
 // link every plugin crate.
 use horde_plugins as _;
 
+pub mod scale;
+
 /// One benchmark measurement, as `horde bench --json` prints it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct BenchRecord {
@@ -68,6 +71,13 @@ pub struct BenchRecord {
     /// The unit of `per_second` (`"demon-updates/s"`, `"steps/s"`,
     /// `"bytes/demon"`, `"runs/s"`).
     pub unit: String,
+    /// Threads the measurement ran on (1 but for the `horde_threads`,
+    /// `bandwidth` and suite records).
+    pub threads: usize,
+    /// For a learner's rate: the fraction of this machine's bound that it
+    /// reaches (see [`scale`]: bandwidth or arithmetic, whichever is lower).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub roofline: Option<f64>,
 }
 
 /// One recorded transition of a [`Recorded`] stream.
@@ -600,6 +610,8 @@ pub fn mountain_car_learner_table(quick: bool) -> Result<Vec<BenchRecord>, Horde
         demons: 0,
         per_second: tile_coder_throughput(budget)?,
         unit: "observations/s".into(),
+        threads: 1,
+        roofline: None,
     });
     Ok(out)
 }
@@ -647,6 +659,8 @@ pub fn learner_table(
                     demons: nd,
                     per_second: rate,
                     unit: "demon-updates/s".into(),
+                    threads: 1,
+                    roofline: None,
                 });
                 if nd == 16 {
                     out.push(BenchRecord {
@@ -656,6 +670,8 @@ pub fn learner_table(
                         demons: nd,
                         per_second: bytes as f64,
                         unit: "bytes/demon".into(),
+                        threads: 1,
+                        roofline: None,
                     });
                 }
             }
@@ -689,6 +705,8 @@ pub fn environment_table(budget: Duration) -> Result<Vec<BenchRecord>, HordeErro
                 demons: 0,
                 per_second: env_throughput(env.as_mut(), 2000, budget),
                 unit: "steps/s".into(),
+                threads: 1,
+                roofline: None,
             })
         })
         .collect()
@@ -889,6 +907,8 @@ pub fn group_table(quick: bool) -> Result<Vec<BenchRecord>, HordeError> {
             demons: groups * demons,
             per_second,
             unit: "demon-updates/s".into(),
+            threads: 1,
+            roofline: None,
         });
     }
     // the learning diagnostics' cost when on (off, it is the 1 x 124 row)
@@ -899,6 +919,8 @@ pub fn group_table(quick: bool) -> Result<Vec<BenchRecord>, HordeError> {
         demons: 124,
         per_second: diagnostics_throughput(124, budget)?,
         unit: "demon-updates/s".into(),
+        threads: 1,
+        roofline: None,
     });
     Ok(out)
 }
@@ -932,6 +954,8 @@ pub fn suite(quick: bool, threads: usize) -> Result<Vec<BenchRecord>, HordeError
         demons,
         per_second,
         unit,
+        threads,
+        roofline: None,
     };
     Ok(vec![
         record("suite_runs", n as f64 / secs, "runs/s".into()),
@@ -951,17 +975,20 @@ pub fn suite(quick: bool, threads: usize) -> Result<Vec<BenchRecord>, HordeError
 /// Formats records as an aligned text table.
 pub fn format_table(records: &[BenchRecord]) -> String {
     let mut s = format!(
-        "{:<16} {:<22} {:<22} {:>6} {:>14}  {}\n",
-        "what", "learner", "features", "demons", "value", "unit"
+        "{:<16} {:<22} {:<22} {:>6} {:>7} {:>14}  {:<10} {}\n",
+        "what", "learner", "features", "demons", "threads", "value", "roofline", "unit"
     );
     for r in records {
         s.push_str(&format!(
-            "{:<16} {:<22} {:<22} {:>6} {:>14}  {}\n",
+            "{:<16} {:<22} {:<22} {:>6} {:>7} {:>14}  {:<10} {}\n",
             r.what,
             r.learner,
             r.features,
             r.demons,
+            r.threads,
             format_value(r.per_second),
+            r.roofline
+                .map_or(String::new(), |f| format!("{:.0}%", 100.0 * f)),
             r.unit
         ));
     }

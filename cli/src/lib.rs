@@ -20,13 +20,13 @@
 //!
 //! | command | what it does |
 //! |---|---|
-//! | `horde run CONFIG [--runs N] [--out DIR] [--threads N] [--shard K/N] [--force] [--quiet] [--max-memory SIZE]` | runs an experiment, writing and resuming `DIR/{curves.csv, summary.json, config.toml, manifest.json, meta.json}` (and `weights/`, `checkpoints/` as `[output]` asks) |
+//! | `horde run CONFIG [--runs N] [--out DIR] [--threads N] [--horde-threads N] [--shard K/N] [--force] [--quiet] [--max-memory SIZE]` | runs an experiment, writing and resuming `DIR/{curves.csv, summary.json, config.toml, manifest.json, meta.json}` (and `weights/`, `checkpoints/` as `[output]` asks) |
 //! | `horde merge --out DIR SHARD...` | combines the folders of `--shard` runs into one |
-//! | `horde check CONFIG [--threads N] [--max-memory SIZE]` | validates a config, lists its demons and ensembles, prints its planned memory |
+//! | `horde check CONFIG [--threads N] [--horde-threads N] [--max-memory SIZE]` | validates a config, lists its demons and ensembles, prints its planned memory |
 //! | `horde rollout --env CONFIG --actions 0,2,1,... [--seed N] [--max-steps N]` | replays an action sequence and prints the trajectory as CSV |
 //! | `horde rollout --from DIR --run I --policy NAME [--episode E] [--seed S]` | runs a saved policy for one evaluation episode and prints its trajectory |
 //! | `horde evaluate DIR --run I --policy NAME [--episodes N] [--episode E] [--seed S]` | evaluates a saved policy (`[output] weights`) |
-//! | `horde bench [--json] [--quick]` | learner, environment and suite throughput (`horde-bench`) |
+//! | `horde bench [--json] [--quick] [--scale] [--max-demons N]` | learner, environment and suite throughput, memory bandwidth, one Horde on 1 and 2 threads with its roofline (`horde-bench`) |
 //! | `horde plot DIR... [--policies P,...] [--out FILE]` | learning curves (mean and 95% band over runs) as SVG and PNG; `--diagnostics` the learning diagnostics of one folder |
 //! | `horde report DIR... [--out FILE] [--compare A:B,...]` | the report of results folders: every policy, comparisons, figures (the paper's claims for its experiments) |
 //! | `horde reproduce [--out DIR] [--quick]` | the paper's whole suite, then its report |
@@ -48,7 +48,7 @@ mod bench;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use horde::config::{load_environment, ExperimentConfig, Override};
-use horde::experiment::{Experiment, RunResult};
+use horde::experiment::{Experiment, HordeThreads, RunResult};
 use horde::memory::{format_bytes, MemoryLimit};
 use horde::results::ResultsDir;
 use horde::rng::{run_rng, Stream};
@@ -89,9 +89,16 @@ enum Command {
         /// Results folder (default: `results/NAME`, NAME the config's name).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Worker threads (default: the number of cores).
+        /// Threads in all (runs and Horde threads; default: the number of
+        /// cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Threads each Horde updates its demons on: `auto` (default: the
+        /// threads left over after one per run in flight, one per 512 demons
+        /// at most, so a small Horde stays on one) or a number. Runs in
+        /// flight x Horde threads <= --threads. Results do not change.
+        #[arg(long, value_name = "auto|N", value_parser = parse_horde_threads)]
+        horde_threads: Option<HordeThreads>,
         /// Start afresh, replacing any results in the folder (by default an
         /// existing folder of the same config is resumed: finished runs are
         /// kept and not run again).
@@ -169,6 +176,13 @@ enum Command {
         /// About 0.1 s per measurement (a smoke test of the harness).
         #[arg(long)]
         quick: bool,
+        /// Only the scale table: memory bandwidth, one Horde of 16 to
+        /// 65 536 demons on 1 and 2 threads, roofline fractions.
+        #[arg(long)]
+        scale: bool,
+        /// Largest Horde of the scale table (65 536 f64 demons hold ~6 GB).
+        #[arg(long, default_value_t = 65536)]
+        max_demons: usize,
     },
     /// Validate a config, list its demons and ensembles and print its
     /// planned memory.
@@ -178,10 +192,16 @@ enum Command {
         /// Override a field of the config, as for `horde run`.
         #[arg(long = "set", value_name = "PATH=VALUE")]
         sets: Vec<String>,
-        /// Worker threads the memory plan assumes (default: the number of
+        /// Threads the memory plan assumes (default: the number of
         /// cores, as `horde run`).
         #[arg(long)]
         threads: Option<usize>,
+        /// Threads each Horde updates its demons on: `auto` (default: the
+        /// threads left over after one per run in flight, one per 512 demons
+        /// at most, so a small Horde stays on one) or a number. Runs in
+        /// flight x Horde threads <= --threads. Results do not change.
+        #[arg(long, value_name = "auto|N", value_parser = parse_horde_threads)]
+        horde_threads: Option<HordeThreads>,
         /// Check the plan against this size instead of the available memory.
         #[arg(long, value_name = "SIZE")]
         max_memory: Option<String>,
@@ -228,9 +248,15 @@ enum Command {
         /// Folder of the suite's configs.
         #[arg(long, default_value = "experiments/paper")]
         configs: PathBuf,
-        /// Worker threads (default: the number of cores).
+        /// Threads in all (default: the number of cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Threads each Horde updates its demons on: `auto` (default: the
+        /// threads left over after one per run in flight, one per 512 demons
+        /// at most, so a small Horde stays on one) or a number. Runs in
+        /// flight x Horde threads <= --threads. Results do not change.
+        #[arg(long, value_name = "auto|N", value_parser = parse_horde_threads)]
+        horde_threads: Option<HordeThreads>,
     },
 }
 
@@ -267,6 +293,7 @@ where
             runs,
             out,
             threads,
+            horde_threads,
             force,
             quiet,
             shard,
@@ -277,6 +304,7 @@ where
             runs,
             out,
             threads,
+            horde_threads,
             force,
             quiet,
             shard,
@@ -313,8 +341,14 @@ where
             config,
             sets,
             threads,
+            horde_threads,
             max_memory,
-        } => cmd_check(&config, &sets, threads, max_memory.as_deref()),
+        } => cmd_check(
+            &config,
+            &sets,
+            (threads, horde_threads),
+            max_memory.as_deref(),
+        ),
         Command::Evaluate {
             dir,
             run,
@@ -332,7 +366,12 @@ where
             },
             episodes,
         ),
-        Command::Bench { json, quick } => bench::run(json, quick),
+        Command::Bench {
+            json,
+            quick,
+            scale,
+            max_demons,
+        } => bench::run(json, quick, scale, max_demons),
         Command::Report(args) => report_cmd::run(args),
         Command::Plot(args) => plot_cmd::run(args),
         Command::Reproduce {
@@ -340,7 +379,8 @@ where
             quick,
             configs,
             threads,
-        } => report_cmd::reproduce(out, quick, &configs, threads),
+            horde_threads,
+        } => report_cmd::reproduce(out, quick, &configs, (threads, horde_threads)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -377,6 +417,11 @@ fn memory_limit(flag: Option<&str>) -> Result<Option<MemoryLimit>> {
     })
 }
 
+/// Parses `--horde-threads` (`auto` or a number >= 1).
+fn parse_horde_threads(s: &str) -> std::result::Result<HordeThreads, String> {
+    s.parse::<HordeThreads>().map_err(|e| e.to_string())
+}
+
 fn default_threads(threads: Option<usize>) -> usize {
     threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
@@ -386,10 +431,11 @@ fn default_threads(threads: Option<usize>) -> usize {
 fn cmd_check(
     path: &Path,
     sets: &[String],
-    threads: Option<usize>,
+    (threads, horde_threads): (Option<usize>, Option<HordeThreads>),
     max_memory: Option<&str>,
 ) -> Result<()> {
-    let (exp, _) = load(path, sets)?;
+    let (mut exp, _) = load(path, sets)?;
+    exp.set_horde_threads(horde_threads.unwrap_or_default());
     let cfg = exp.config();
     let limit = memory_limit(max_memory)?;
     let threads = default_threads(threads);
@@ -459,6 +505,7 @@ struct RunOptions {
     runs: Option<usize>,
     out: Option<PathBuf>,
     threads: Option<usize>,
+    horde_threads: Option<HordeThreads>,
     force: bool,
     quiet: bool,
     shard: Option<String>,
@@ -477,7 +524,8 @@ fn cmd_run(opts: &RunOptions) -> Result<()> {
     } = opts;
     let (path, runs, threads, force, quiet) = (path.as_path(), *runs, *threads, *force, *quiet);
     let shard = opts.shard.as_deref().map(parse_shard).transpose()?;
-    let (exp, text) = load(path, &opts.sets)?;
+    let (mut exp, text) = load(path, &opts.sets)?;
+    exp.set_horde_threads(opts.horde_threads.unwrap_or_default());
     let n_runs = runs.unwrap_or(exp.config().protocol.runs);
     if n_runs == 0 {
         bail!("--runs 0: at least one run is needed");
@@ -543,6 +591,7 @@ fn cmd_run(opts: &RunOptions) -> Result<()> {
         b
     };
     bar.set_position(finished.len().min(n_runs) as u64);
+    let par = exp.parallelism(threads, run_ids.len());
     let start = Instant::now();
     let mut results: Vec<RunResult> = done;
     let mut steps = 0u64;
@@ -579,6 +628,8 @@ fn cmd_run(opts: &RunOptions) -> Result<()> {
         "runs": n_runs,
         "runs_resumed": finished.len(),
         "threads": threads,
+        "runs_in_flight": par.runs,
+        "horde_threads": par.horde_threads,
         "wall_time_s": wall,
         "learning_steps": steps,
         "demon_updates": demon_updates,
@@ -587,10 +638,18 @@ fn cmd_run(opts: &RunOptions) -> Result<()> {
     let summary = dir.finish(&exp, &mut results, &meta)?;
     if !quiet {
         outln!(
-            "{} runs in {:.1} s on {} threads ({:.2e} demon-updates/s); results in {}",
+            "{} runs in {:.1} s on {} threads{} ({:.2e} demon-updates/s); results in {}",
             run_ids.len(),
             wall,
             threads,
+            if par.horde_threads > 1 {
+                format!(
+                    " ({} run(s) at once x {} Horde threads)",
+                    par.runs, par.horde_threads
+                )
+            } else {
+                String::new()
+            },
             demon_updates / wall.max(1e-9),
             out.display()
         );

@@ -161,7 +161,7 @@ pub fn reproduce(
     out: Option<PathBuf>,
     quick: bool,
     configs: &Path,
-    threads: Option<usize>,
+    (threads, horde_threads): (Option<usize>, Option<horde::experiment::HordeThreads>),
 ) -> Result<()> {
     let out = out.unwrap_or_else(|| {
         PathBuf::from(if quick {
@@ -202,6 +202,7 @@ pub fn reproduce(
             path: path.clone(),
             out: Some(folder.clone()),
             threads,
+            horde_threads,
             ..Default::default()
         })?;
         eprintln!("   {:.0} s", start.elapsed().as_secs_f64());

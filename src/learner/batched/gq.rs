@@ -89,6 +89,17 @@ impl<T: Real> BatchedGq<T> {
         self.hist.iter().filter(|en| en.p < c && c <= en.t).count()
     }
 
+    /// The shared trace history of the last update: `(rows, repeats)`, the
+    /// distinct trace rows it decayed and updated (the union of every
+    /// demon's trace, this step's features included) and the later
+    /// entries of those rows it read again for `wᵀe`. What a step moves
+    /// grows with both (the roofline of `horde bench`, docs/performance.md).
+    pub fn history_rows(&self) -> (usize, usize) {
+        let lo = self.min_cut;
+        let rows = self.hist.iter().filter(|en| en.p < lo).count();
+        (rows, self.hist.len() - rows)
+    }
+
     /// Bytes held by the shared trace history (its capacity).
     fn history_bytes(&self) -> usize {
         self.hist.capacity() * std::mem::size_of::<Entry>()
