@@ -320,7 +320,7 @@ impl Workers {
         let mut spins = 0u32;
         while self.shared.done.load(Ordering::Acquire) < blocks {
             spins = spins.wrapping_add(1);
-            if spins % 1024 == 0 && start.elapsed() > Duration::from_millis(2) {
+            if spins.is_multiple_of(1024) && start.elapsed() > Duration::from_millis(2) {
                 std::thread::yield_now();
             } else {
                 std::hint::spin_loop();
@@ -356,7 +356,7 @@ fn worker_loop(shared: &Shared, parked: &AtomicBool, mine: &WorkerBlocks) {
                 break;
             }
             spins = spins.wrapping_add(1);
-            if spins % 256 == 0 && start.elapsed() > SPIN_BEFORE_PARK {
+            if spins.is_multiple_of(256) && start.elapsed() > SPIN_BEFORE_PARK {
                 parked.store(true, Ordering::SeqCst);
                 if shared.posted.load(Ordering::SeqCst) == seen
                     && !shared.shutdown.load(Ordering::SeqCst)

@@ -31,7 +31,7 @@ pub struct MemoryPlan {
     /// The bytes of one Horde: the learners plus the Horde's own
     /// bookkeeping (per demon and per policy).
     pub per_horde: u64,
-    /// Hordes alive at once (worker threads, at most the runs to do).
+    /// Hordes alive at once (runs in flight: [`crate::experiment::Experiment::parallelism`]).
     pub hordes: usize,
     /// The evaluations kept in memory until the summary is written.
     pub results: u64,
@@ -57,7 +57,7 @@ impl MemoryPlan {
         }
         let _ = write!(
             s,
-            ", one per thread holding a run) + evaluations kept for the summary {}",
+            ", one per run in flight) + evaluations kept for the summary {}",
             format_bytes(self.results)
         );
         s

@@ -242,3 +242,107 @@ fn naming_mistakes_are_errors_that_name_the_field() {
     let err = build(&typo).map(|_| ()).unwrap_err().to_string();
     assert!(err.contains("lamda"), "{err}");
 }
+
+/// Groups large enough to split (40 and 35 demons: 3 and 3 chunks on 3
+/// threads), with an ensemble across them, checkpointed every episode.
+fn splittable(out: Option<&str>) -> String {
+    let scales: Vec<String> = (1..=19).map(|i| format!("{}.0", 3 * i)).collect();
+    let scales = scales.join(", ");
+    let checkpoint = out.map_or(String::new(), |_| "[output]\ncheckpoint_every = 1\n".into());
+    format!(
+        "{COMMON}
+[[learners]]
+name = \"gq\"
+{GQ}
+[[learners]]
+name = \"tdc\"
+{TDC}
+[[demon_grid]]
+potentials = [\"speed\", \"height\"]
+scales = [{scales}]
+learners = [\"gq\"]
+unshaped = true
+[[demon_grid]]
+potentials = [\"speed\", \"height\"]
+scales = [{scales}]
+learners = [\"tdc\"]
+[[ensembles]]
+name = \"mixed\"
+demons = [\"speed@9/gq\", \"height@30/tdc\", \"base/gq\"]
+voting = {{ type = \"rank\" }}
+{checkpoint}"
+    )
+}
+
+#[test]
+fn runs_give_the_same_curves_on_any_number_of_horde_threads() {
+    use horde::experiment::{HordeThreads, Parallelism};
+    let exp = built(&splittable(None));
+    assert_eq!(exp.demons().len(), 77);
+    let curves = |threads: usize| {
+        (0..2)
+            .map(|run| {
+                let r = exp
+                    .run_threads(run, None, None, threads)
+                    .unwrap_or_else(|e| panic!("{e}"));
+                r.evaluations
+                    .iter()
+                    .map(|e| (e.episode, e.policy, e.ret.to_bits(), e.steps))
+                    .collect::<Vec<_>>()
+            })
+            .collect::<Vec<_>>()
+    };
+    let one = curves(1);
+    assert_eq!(one, curves(2), "2 Horde threads");
+    assert_eq!(one, curves(3), "3 Horde threads");
+    // the thread budget: runs in flight x Horde threads <= threads
+    let mut e = exp;
+    assert_eq!(
+        e.parallelism(2, 10),
+        Parallelism {
+            runs: 2,
+            horde_threads: 1
+        }
+    );
+    // 77 demons are below the auto threshold: one thread for one run too
+    assert_eq!(e.parallelism(2, 1).horde_threads, 1);
+    e.set_horde_threads(HordeThreads::Fixed(2));
+    assert_eq!(
+        e.parallelism(2, 10),
+        Parallelism {
+            runs: 1,
+            horde_threads: 2
+        }
+    );
+    e.set_horde_threads(HordeThreads::Fixed(8));
+    assert_eq!(
+        e.parallelism(3, 10),
+        Parallelism {
+            runs: 1,
+            horde_threads: 3
+        }
+    );
+    assert!("0".parse::<HordeThreads>().is_err());
+    assert!("two".parse::<HordeThreads>().is_err());
+    assert_eq!("auto".parse::<HordeThreads>(), Ok(HordeThreads::Auto));
+}
+
+#[test]
+fn a_run_checkpointed_on_two_threads_resumes_on_one() {
+    let dir = std::env::temp_dir().join(format!("horde-threads-ckpt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let text = splittable(Some("ckpt"));
+    let exp = built(&text);
+    let plain = exp.run_threads(0, None, None, 1).expect("run");
+    // on 2 threads, checkpointed after every episode but the last (the
+    // last checkpoint, after episode 5, stays: only `horde run` removes it)
+    let full = exp.run_threads(0, Some(&dir), None, 2).expect("run");
+    assert_eq!(full.evaluations, plain.evaluations);
+    // resumed on 1 thread from the 2-thread state: episode 6 again
+    let ckpt = horde::checkpoint::path(&dir, 0);
+    assert!(ckpt.exists(), "{}", ckpt.display());
+    let resumed = exp.run_threads(0, Some(&dir), None, 1).expect("resume");
+    assert_eq!(resumed.evaluations, plain.evaluations);
+    let _ = std::fs::remove_dir_all(&dir);
+}

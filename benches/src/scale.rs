@@ -40,12 +40,14 @@
 //! so an FMA unit counts as one of either), with 32-byte vectors.
 //!
 //! **The roofline** of a row is `min(bandwidth / bytes, peak / flops)` per
-//! second, with the triad bandwidth (on as many threads) of the level a
-//! step's rows live in: a step's distinct data (half the bytes above, each
-//! value being read and written, × demons) in L2 if it fits in one core's
-//! 1 MiB per thread, in L3 if it fits in the 32 MiB, else DRAM (Mountain
-//! Car's state moves slowly, so the rows of one step are mostly those of
-//! the previous ones and stay in the cache that holds them).
+//! second, with the triad bandwidth (on as many threads) of the nearest
+//! level that can hold a step's rows: a step's distinct data (about half
+//! the bytes above, each value being read and written, × demons) in L2 if
+//! it fits in one core's 1 MiB per thread, else L3 (Mountain Car's state
+//! moves slowly, so the rows of one step are mostly those of the previous
+//! ones). It is an upper bound: beyond the 32 MiB of L3 (65 536 demons)
+//! part of the rows comes from DRAM, slower still, and the fraction is
+//! then below what a DRAM-only bound would give.
 
 use crate::{mountain_car_stream, replay, BenchRecord, DemonSet, Recorded, MOUNTAIN_CAR_FEATURES};
 use horde::config::ExperimentConfig;
@@ -419,10 +421,8 @@ pub fn roofline_bound(
     let working = bytes / 2.0 * demons as f64;
     let level = if working / threads.max(1) as f64 <= 1024.0 * 1024.0 {
         "L2"
-    } else if working <= 32.0 * 1024.0 * 1024.0 {
-        "L3"
     } else {
-        "DRAM"
+        "L3"
     };
     let bandwidth = bw
         .iter()
