@@ -249,6 +249,22 @@ struct StepInput {
     terminal_potential: TerminalPotential,
 }
 
+impl StepInput {
+    /// `self = other` without allocating (the vectors keep their capacity;
+    /// a derived `clone_from` would allocate).
+    fn copy_from(&mut self, other: &StepInput) {
+        self.x.clone_from(&other.x);
+        self.x_next.clone_from(&other.x_next);
+        self.phi.clone_from(&other.phi);
+        self.phi_next.clone_from(&other.phi_next);
+        self.action = other.action;
+        self.behaviour_prob = other.behaviour_prob;
+        self.reward = other.reward;
+        self.terminated = other.terminated;
+        self.terminal_potential = other.terminal_potential;
+    }
+}
+
 /// What the Horde and its worker threads share.
 #[derive(Debug, Default)]
 struct Shared {
@@ -338,6 +354,13 @@ impl Drop for Workers {
                 let _ = h.join();
             }
         }
+    }
+}
+
+/// Writes a block's rewards (by column) into the Horde's (by demon).
+fn scatter(block_rewards: &[f64], demons: &[usize], rewards: &mut [f64]) {
+    for (&r, &d) in block_rewards.iter().zip(demons) {
+        rewards[d] = r;
     }
 }
 
@@ -761,6 +784,8 @@ impl Horde {
         let slots = self.potentials.len() + learned.len();
         self.phi.resize(slots, 0.0);
         self.phi_next.resize(slots, 0.0);
+        self.input.phi.resize(slots, 0.0);
+        self.input.phi_next.resize(slots, 0.0);
         self.pred_gamma = vec![0.0; predictions.len()];
         self.pred_rho = vec![1.0; predictions.len()];
         self.predictions = predictions;
@@ -1088,19 +1113,23 @@ impl Horde {
             );
         }
         let input = &mut self.input;
-        input.x.copy_from_slice(&self.x);
-        input.x_next.copy_from_slice(&self.x_next);
-        input.phi.copy_from_slice(&self.phi);
-        input.phi_next.copy_from_slice(&self.phi_next);
+        // (no allocation: the lengths are those of the build, or of
+        // `with_predictions`, which sizes these too)
+        input.x.clone_from(&self.x);
+        input.x_next.clone_from(&self.x_next);
+        input.phi.clone_from(&self.phi);
+        input.phi_next.clone_from(&self.phi_next);
         input.action = action;
         input.behaviour_prob = behaviour_prob;
         input.reward = reward;
         input.terminated = terminated;
+        let rewards = &mut self.rewards;
         match &self.workers {
             None => {
                 for b in &mut self.blocks {
                     if let Slot::Local(c) = &mut b.slot {
                         c.step(b.gamma, &b.shaping, input);
+                        scatter(&c.rewards, &b.demons, rewards);
                     }
                 }
             }
@@ -1111,12 +1140,13 @@ impl Horde {
                     .input
                     .lock()
                     .unwrap_or_else(PoisonError::into_inner)
-                    .clone_from(input);
+                    .copy_from(input);
                 w.post();
                 self.given += self.shared_blocks;
                 for b in &mut self.blocks {
                     if let Slot::Local(c) = &mut b.slot {
                         c.step(b.gamma, &b.shaping, input);
+                        scatter(&c.rewards, &b.demons, rewards);
                     }
                 }
                 for &i in &self.local_shared {
@@ -1126,12 +1156,12 @@ impl Horde {
                     }
                 }
                 w.wait(self.given);
-            }
-        }
-        for b in &self.blocks {
-            let c = b.chunk();
-            for (&r, &d) in c.rewards.iter().zip(&b.demons) {
-                self.rewards[d] = r;
+                for b in &self.blocks {
+                    if let Slot::Shared(m) = &b.slot {
+                        let c = m.lock().unwrap_or_else(PoisonError::into_inner);
+                        scatter(&c.rewards, &b.demons, rewards);
+                    }
+                }
             }
         }
         if let Some(st) = self.td_stats.as_deref_mut() {
