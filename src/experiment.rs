@@ -33,7 +33,7 @@ use std::sync::mpsc;
 /// [`HordeThreads::Auto`] uses another thread: below it a step is too short
 /// for the hand-over between threads to pay (measured, docs/performance.md:
 /// one Horde of GQ(λ) demons on the Mountain Car features).
-pub const AUTO_DEMONS_PER_HORDE_THREAD: usize = 512;
+pub const AUTO_DEMONS_PER_HORDE_THREAD: usize = 256;
 
 /// How many threads each Horde updates its demons on (`horde run
 /// --horde-threads`). Results never depend on it (see [`crate::horde`]).

@@ -94,7 +94,7 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
         /// Threads each Horde updates its demons on: `auto` (default: the
-        /// threads left over after one per run in flight, one per 512 demons
+        /// threads left over after one per run in flight, one per 256 demons
         /// at most, so a small Horde stays on one) or a number. Runs in
         /// flight x Horde threads <= --threads. Results do not change.
         #[arg(long, value_name = "auto|N", value_parser = parse_horde_threads)]
@@ -197,7 +197,7 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
         /// Threads each Horde updates its demons on: `auto` (default: the
-        /// threads left over after one per run in flight, one per 512 demons
+        /// threads left over after one per run in flight, one per 256 demons
         /// at most, so a small Horde stays on one) or a number. Runs in
         /// flight x Horde threads <= --threads. Results do not change.
         #[arg(long, value_name = "auto|N", value_parser = parse_horde_threads)]
@@ -252,7 +252,7 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
         /// Threads each Horde updates its demons on: `auto` (default: the
-        /// threads left over after one per run in flight, one per 512 demons
+        /// threads left over after one per run in flight, one per 256 demons
         /// at most, so a small Horde stays on one) or a number. Runs in
         /// flight x Horde threads <= --threads. Results do not change.
         #[arg(long, value_name = "auto|N", value_parser = parse_horde_threads)]
