@@ -416,3 +416,60 @@ fn set_overrides_any_field_typed_and_validated_and_the_folder_keeps_them() {
         assert!(!stderr(&o).contains("panicked"), "{set}");
     }
 }
+
+#[test]
+fn horde_threads_change_nothing_but_the_speed_and_bad_values_are_named() {
+    // 40 demons (base + 3 potentials x 13 scales): split in 3 chunks on 3
+    // threads; the curves are the same bytes as on one
+    let dir = tmp_dir("horde_threads");
+    let scales: Vec<String> = (1..=13).map(|i| format!("{}.0", 5 * i)).collect();
+    let text = format!(
+        "seed = 3\n[environment]\ntype = \"mountain_car\"\n[features]\ntype = \"tile_coder\"\n\
+         tilings = 10\ntiles = [10, 10]\n[learner]\ntype = \"gq_lambda\"\nalpha = 0.1\n\
+         beta = 0.0001\ngamma = 0.99\nlambda = 0.4\n[behaviour]\ntype = \"uniform_random\"\n\
+         [potentials.position]\ntype = \"position\"\n[potentials.height]\ntype = \"height\"\n\
+         [potentials.speed]\ntype = \"speed\"\n[[demons]]\nname = \"base\"\n[[demon_grid]]\n\
+         potentials = [\"position\", \"height\", \"speed\"]\nscales = [{}]\n\
+         [[ensembles]]\nname = \"E\"\ndemons = [\"position@5\", \"height@65\", \"speed@30\"]\n\
+         voting = {{ type = \"rank\" }}\n\
+         [protocol]\nruns = 2\nepisodes = 4\nevaluate_every = 2\nmax_steps = 300\n",
+        scales.join(", ")
+    );
+    let cfg = write(&dir, "forty.toml", &text);
+    let mut curves = Vec::new();
+    for h in ["1", "3", "auto"] {
+        let out = dir.join(format!("out-{h}"));
+        horde_ok(&[
+            "run",
+            arg(&cfg),
+            "--out",
+            arg(&out),
+            "--threads",
+            "3",
+            "--horde-threads",
+            h,
+            "--quiet",
+        ]);
+        curves.push(std::fs::read(out.join("curves.csv")).expect("curves.csv"));
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("meta.json")).expect("meta"))
+                .expect("json");
+        // runs in flight x Horde threads <= --threads
+        let (runs, threads) = (&meta["runs_in_flight"], &meta["horde_threads"]);
+        let product = runs.as_u64().unwrap_or(99) * threads.as_u64().unwrap_or(99);
+        assert!(product <= 3, "{meta}");
+        if h == "3" {
+            assert_eq!(threads, 3);
+        }
+    }
+    assert!(curves[0] == curves[1] && curves[0] == curves[2]);
+    for bad in ["0", "two", "1.5"] {
+        let o = horde(&["run", arg(&cfg), "--horde-threads", bad]);
+        assert!(!o.status.success());
+        let e = stderr(&o);
+        assert!(
+            e.contains("--horde-threads") && e.contains("allowed values are `auto`"),
+            "{e}"
+        );
+    }
+}
