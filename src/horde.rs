@@ -13,14 +13,65 @@
 //! those it would have in a Horde of its own learner alone. An ensemble reads
 //! its members' action values group by group, in one
 //! [`OffPolicyLearner::q_members`] pass per group.
+//!
+//! **Threads.** A Horde built for several threads
+//! ([`Horde::with_learners_threads`]) splits every group whose spec allows it
+//! ([`LearnerSpec::splits_demons`]) into one chunk of consecutive demons per
+//! thread ([`chunk_sizes`]), each its own runtime, and updates the chunks in
+//! parallel within each step (the features, potentials and behaviour
+//! probability are computed once, before): chunk `j` of every group on
+//! thread `j`, the calling thread doing chunk 0 and persistent worker
+//! threads the others. A worker waits for the next step spinning (a step
+//! hand-over then costs well under a microsecond) and parks after
+//! [`SPIN_BEFORE_PARK`] without one (during evaluations), so an idle
+//! Horde does not hold a core. Since each demon's arithmetic is its own, every demon's weights,
+//! action values and curves are the same bits on any number of threads; the
+//! per-demon API and the checkpointed state (one per group, the chunks'
+//! concatenated) do not depend on it either.
 
 use crate::error::FeatureError;
 use crate::features::FeatureMap;
 use crate::gvf::{Cumulant, LearnedPotential, PredictionDemon, TargetPolicy};
 use crate::learner::{LearnerShape, LearnerSpec, OffPolicyLearner, Transition};
-use crate::potential::{shaping, Potential, TerminalPotential};
+use crate::potential::{shaping as shaping_of, Potential, TerminalPotential};
 use crate::voting::{argmax_random_ties, VotingRule};
 use rand::Rng;
+use std::ops::{Deref, DerefMut, Range};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::time::{Duration, Instant};
+
+/// How long a Horde's worker thread spins waiting for the next step
+/// before it parks (see the module documentation).
+pub const SPIN_BEFORE_PARK: Duration = Duration::from_micros(500);
+
+/// A chunk of a split learner group holds a whole multiple of this many
+/// demons (but the last): 16 f64 or f32 columns are whole 64-byte vectors,
+/// so splitting adds no padding columns but in the last chunk.
+pub const CHUNK_DEMONS: usize = 16;
+
+/// The sizes of the consecutive chunks a learner group of `n` demons is
+/// split into on `threads` threads: at most `threads` chunks, as even as
+/// whole multiples of [`CHUNK_DEMONS`] allow (the last takes the rest), at
+/// least one; `[n]` on one thread or for at most `CHUNK_DEMONS` demons.
+pub fn chunk_sizes(n: usize, threads: usize) -> Vec<usize> {
+    let units = n.div_ceil(CHUNK_DEMONS).max(1);
+    let t = threads.clamp(1, units);
+    if t == 1 {
+        return vec![n];
+    }
+    let (q, r) = (units / t, units % t);
+    let mut out = Vec::with_capacity(t);
+    let mut left = n;
+    for i in 0..t {
+        let size = ((q + usize::from(i < r)) * CHUNK_DEMONS).min(left);
+        if size > 0 {
+            out.push(size);
+        }
+        left -= size;
+    }
+    out
+}
 
 /// One demon: which potential shapes its reward (none for the base
 /// learner), at what scale, and which learner learns it.
@@ -56,16 +107,302 @@ pub enum PolicyRef {
     Ensemble(usize),
 }
 
-/// One learner runtime and the demons it learns.
+/// A learner runtime and its demons' rewards of the last transition.
+#[derive(Debug)]
+struct Chunk {
+    learner: Box<dyn OffPolicyLearner>,
+    /// Per demon (column): its shaped reward of the last transition.
+    rewards: Vec<f64>,
+}
+
+impl Chunk {
+    /// Shapes every column's reward of the transition `t` (`t.rewards` is
+    /// ignored), then updates the runtime.
+    fn step(&mut self, gamma: f64, shaping: &[(Option<usize>, f64)], input: &StepInput) {
+        for (r, &(potential, scale)) in self.rewards.iter_mut().zip(shaping) {
+            *r = match potential {
+                None => input.reward,
+                Some(i) => {
+                    input.reward
+                        + scale
+                            * shaping_of(
+                                gamma,
+                                input.phi[i],
+                                input.phi_next[i],
+                                input.terminated,
+                                input.terminal_potential,
+                            )
+                }
+            };
+        }
+        self.learner.update(&Transition {
+            active: &input.x,
+            action: input.action,
+            behaviour_prob: input.behaviour_prob,
+            rewards: &self.rewards,
+            next_active: &input.x_next,
+            terminal: input.terminated,
+        });
+    }
+}
+
+/// Where a block's runtime lives: with the Horde (updated on the calling
+/// thread), or shared with the worker thread that updates it.
+#[derive(Debug)]
+enum Slot {
+    Local(Chunk),
+    Shared(Arc<Mutex<Chunk>>),
+}
+
+/// A read of a block's [`Chunk`] (a worker holds a shared one only while
+/// it updates it, and the Horde waits for that, so this never blocks).
+enum ChunkRef<'a> {
+    Local(&'a Chunk),
+    Shared(MutexGuard<'a, Chunk>),
+}
+
+impl Deref for ChunkRef<'_> {
+    type Target = Chunk;
+    fn deref(&self) -> &Chunk {
+        match self {
+            ChunkRef::Local(c) => c,
+            ChunkRef::Shared(g) => g,
+        }
+    }
+}
+
+/// A write of a block's [`Chunk`].
+enum ChunkMut<'a> {
+    Local(&'a mut Chunk),
+    Shared(MutexGuard<'a, Chunk>),
+}
+
+impl Deref for ChunkMut<'_> {
+    type Target = Chunk;
+    fn deref(&self) -> &Chunk {
+        match self {
+            ChunkMut::Local(c) => c,
+            ChunkMut::Shared(g) => g,
+        }
+    }
+}
+
+impl DerefMut for ChunkMut<'_> {
+    fn deref_mut(&mut self) -> &mut Chunk {
+        match self {
+            ChunkMut::Local(c) => c,
+            ChunkMut::Shared(g) => g,
+        }
+    }
+}
+
+/// One learner runtime and the demons it learns: a learner group, or one
+/// chunk of a split group.
 #[derive(Debug)]
 struct Block {
-    learner: Box<dyn OffPolicyLearner>,
+    slot: Slot,
     /// The discount of its learner (shaping uses it too).
     gamma: f64,
     /// The global indices of its demons, in column order.
     demons: Vec<usize>,
-    /// Per demon (column): its shaped reward of the last transition.
-    rewards: Vec<f64>,
+    /// Per demon (column): its potential and scale.
+    shaping: Vec<(Option<usize>, f64)>,
+}
+
+impl Block {
+    fn chunk(&self) -> ChunkRef<'_> {
+        match &self.slot {
+            Slot::Local(c) => ChunkRef::Local(c),
+            Slot::Shared(m) => ChunkRef::Shared(m.lock().unwrap_or_else(PoisonError::into_inner)),
+        }
+    }
+
+    /// A shared block's chunk through its lock (a local one's is
+    /// [`Self::chunk_mut`]).
+    fn chunk_mut_shared(&self) -> Option<MutexGuard<'_, Chunk>> {
+        match &self.slot {
+            Slot::Shared(m) => Some(m.lock().unwrap_or_else(PoisonError::into_inner)),
+            Slot::Local(_) => None,
+        }
+    }
+
+    fn chunk_mut(&mut self) -> ChunkMut<'_> {
+        match &mut self.slot {
+            Slot::Local(c) => ChunkMut::Local(c),
+            Slot::Shared(m) => ChunkMut::Shared(m.lock().unwrap_or_else(PoisonError::into_inner)),
+        }
+    }
+}
+
+/// What every block's update needs of one transition (a copy for the
+/// workers).
+#[derive(Clone, Debug, Default)]
+struct StepInput {
+    x: Vec<usize>,
+    x_next: Vec<usize>,
+    phi: Vec<f64>,
+    phi_next: Vec<f64>,
+    action: usize,
+    behaviour_prob: f64,
+    reward: f64,
+    terminated: bool,
+    terminal_potential: TerminalPotential,
+}
+
+impl StepInput {
+    /// `self = other` without allocating (the vectors keep their capacity;
+    /// a derived `clone_from` would allocate).
+    fn copy_from(&mut self, other: &StepInput) {
+        self.x.clone_from(&other.x);
+        self.x_next.clone_from(&other.x_next);
+        self.phi.clone_from(&other.phi);
+        self.phi_next.clone_from(&other.phi_next);
+        self.action = other.action;
+        self.behaviour_prob = other.behaviour_prob;
+        self.reward = other.reward;
+        self.terminated = other.terminated;
+        self.terminal_potential = other.terminal_potential;
+    }
+}
+
+/// What the Horde and its worker threads share.
+#[derive(Debug, Default)]
+struct Shared {
+    input: Mutex<StepInput>,
+    /// Steps posted so far.
+    posted: AtomicU64,
+    /// Block updates finished so far, summed over the workers.
+    done: AtomicU64,
+    shutdown: AtomicBool,
+}
+
+/// One worker thread: its handle and whether it is parked.
+#[derive(Debug)]
+struct Worker {
+    handle: Option<std::thread::JoinHandle<()>>,
+    parked: Arc<AtomicBool>,
+}
+
+/// The worker threads of a Horde on several threads.
+#[derive(Debug)]
+struct Workers {
+    shared: Arc<Shared>,
+    workers: Vec<Worker>,
+}
+
+/// A worker's own blocks: runtime, γ and per-column shaping.
+type WorkerBlocks = Vec<(Arc<Mutex<Chunk>>, f64, Vec<(Option<usize>, f64)>)>;
+
+impl Workers {
+    /// Starts one worker per entry of `blocks` (those it updates); a
+    /// worker that cannot start leaves its blocks `None` in `failed`.
+    fn start(blocks: Vec<WorkerBlocks>) -> (Self, Vec<WorkerBlocks>) {
+        let shared = Arc::new(Shared::default());
+        let mut workers = Vec::new();
+        let mut failed = Vec::new();
+        for (i, mine) in blocks.into_iter().enumerate() {
+            let parked = Arc::new(AtomicBool::new(false));
+            let (sh, pk) = (Arc::clone(&shared), Arc::clone(&parked));
+            let keep = mine.clone();
+            let spawned = std::thread::Builder::new()
+                .name(format!("horde-{}", i + 1))
+                .spawn(move || worker_loop(&sh, &pk, &mine));
+            match spawned {
+                Ok(handle) => workers.push(Worker {
+                    handle: Some(handle),
+                    parked,
+                }),
+                Err(_) => failed.push(keep),
+            }
+        }
+        (Self { shared, workers }, failed)
+    }
+
+    /// Posts a step (its input already written) and wakes parked workers.
+    fn post(&self) {
+        self.shared.posted.fetch_add(1, Ordering::SeqCst);
+        for w in &self.workers {
+            if w.parked.load(Ordering::SeqCst) {
+                if let Some(h) = &w.handle {
+                    h.thread().unpark();
+                }
+            }
+        }
+    }
+
+    /// Waits until every worker has finished `blocks` block updates in all.
+    fn wait(&self, blocks: u64) {
+        let start = Instant::now();
+        let mut spins = 0u32;
+        while self.shared.done.load(Ordering::Acquire) < blocks {
+            spins = spins.wrapping_add(1);
+            if spins.is_multiple_of(1024) && start.elapsed() > Duration::from_millis(2) {
+                std::thread::yield_now();
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+    }
+}
+
+impl Drop for Workers {
+    fn drop(&mut self) {
+        self.shared.shutdown.store(true, Ordering::SeqCst);
+        for w in &mut self.workers {
+            if let Some(h) = w.handle.take() {
+                h.thread().unpark();
+                let _ = h.join();
+            }
+        }
+    }
+}
+
+/// Writes a block's rewards (by column) into the Horde's (by demon).
+fn scatter(block_rewards: &[f64], demons: &[usize], rewards: &mut [f64]) {
+    for (&r, &d) in block_rewards.iter().zip(demons) {
+        rewards[d] = r;
+    }
+}
+
+/// A worker thread: waits for each posted step (spinning, then parked),
+/// updates its blocks, reports them done.
+fn worker_loop(shared: &Shared, parked: &AtomicBool, mine: &WorkerBlocks) {
+    let mut seen = 0u64;
+    loop {
+        let start = Instant::now();
+        let mut spins = 0u32;
+        loop {
+            if shared.shutdown.load(Ordering::Acquire) {
+                return;
+            }
+            if shared.posted.load(Ordering::Acquire) > seen {
+                break;
+            }
+            spins = spins.wrapping_add(1);
+            if spins.is_multiple_of(256) && start.elapsed() > SPIN_BEFORE_PARK {
+                parked.store(true, Ordering::SeqCst);
+                if shared.posted.load(Ordering::SeqCst) == seen
+                    && !shared.shutdown.load(Ordering::SeqCst)
+                {
+                    std::thread::park();
+                }
+                parked.store(false, Ordering::SeqCst);
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+        seen += 1;
+        {
+            let input = shared.input.lock().unwrap_or_else(PoisonError::into_inner);
+            for (chunk, gamma, shaping) in mine {
+                chunk
+                    .lock()
+                    .unwrap_or_else(PoisonError::into_inner)
+                    .step(*gamma, shaping, &input);
+            }
+        }
+        shared.done.fetch_add(mine.len() as u64, Ordering::Release);
+    }
 }
 
 /// The opt-in learning diagnostics of a Horde (see
@@ -100,9 +437,10 @@ impl TdStats {
     ) {
         for b in blocks {
             let n = b.demons.len() * na;
-            b.learner.q_all(x, &mut self.q_s[..n]);
+            let c = b.chunk();
+            c.learner.q_all(x, &mut self.q_s[..n]);
             if !terminated {
-                b.learner.q_all(x_next, &mut self.q_next[..n]);
+                c.learner.q_all(x_next, &mut self.q_next[..n]);
             }
             for (col, &d) in b.demons.iter().enumerate() {
                 self.q_sa[d] = self.q_s[col * na + action];
@@ -156,13 +494,26 @@ struct EnsembleParts {
 pub struct Horde {
     features: Box<dyn FeatureMap>,
     blocks: Vec<Block>,
+    /// Per learner group (in spec order, groups without demons left out):
+    /// its blocks, consecutive (one unless split over threads).
+    groups: Vec<Range<usize>>,
+    /// The worker threads that update the shared blocks (none on one
+    /// thread), and the number of shared blocks.
+    workers: Option<Workers>,
+    shared_blocks: u64,
+    /// Block updates the workers have been given so far.
+    given: u64,
+    /// Shared blocks the calling thread updates (their worker did not
+    /// start).
+    local_shared: Vec<usize>,
+    /// The step's input for the workers (kept here between steps).
+    input: StepInput,
     /// Per demon: (block, column).
     place: Vec<(usize, usize)>,
     potentials: Vec<Box<dyn Potential>>,
     demons: Vec<Demon>,
     ensembles: Vec<Ensemble>,
     ensemble_parts: Vec<EnsembleParts>,
-    terminal_potential: TerminalPotential,
     num_actions: usize,
     // per-step scratch, allocated once
     x: Vec<usize>,
@@ -230,9 +581,45 @@ impl Horde {
         terminal_potential: TerminalPotential,
         num_actions: usize,
     ) -> Self {
+        Self::with_learners_threads(
+            1,
+            features,
+            specs,
+            potentials,
+            demons,
+            ensembles,
+            terminal_potential,
+            num_actions,
+        )
+    }
+
+    /// [`Self::with_learners`] on `threads` threads: every group whose spec
+    /// [splits its demons](LearnerSpec::splits_demons) is built as one
+    /// runtime per chunk of [`chunk_sizes`]`(demons, threads)`, chunk `j`
+    /// updated by thread `j` in [`Self::learn`] (chunk 0 by the calling
+    /// thread, the others by `threads − 1` worker threads the Horde starts
+    /// and stops when dropped; see the module documentation). The results
+    /// are the same bits as on one thread. A worker that the system cannot
+    /// start leaves its chunks to the calling thread.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_learners_threads(
+        threads: usize,
+        features: Box<dyn FeatureMap>,
+        specs: &[&dyn LearnerSpec],
+        potentials: Vec<Box<dyn Potential>>,
+        demons: Vec<Demon>,
+        ensembles: Vec<Ensemble>,
+        terminal_potential: TerminalPotential,
+        num_actions: usize,
+    ) -> Self {
+        let threads = threads.max(1);
         let last = specs.len().saturating_sub(1);
         let mut place = vec![(0, 0); demons.len()];
         let mut blocks = Vec::new();
+        let mut groups = Vec::new();
+        // per block, the thread that updates it
+        let mut owner = Vec::new();
+        let mut for_workers: Vec<WorkerBlocks> = vec![Vec::new(); threads - 1];
         for (k, spec) in specs.iter().enumerate() {
             let ids: Vec<usize> = (0..demons.len())
                 .filter(|&d| demons[d].learner.min(last) == k)
@@ -240,22 +627,71 @@ impl Horde {
             if ids.is_empty() {
                 continue;
             }
-            let shape = LearnerShape {
-                num_features: features.num_features(),
-                num_active: features.num_active(),
-                num_actions,
-                num_demons: ids.len(),
+            let sizes = if spec.splits_demons() {
+                chunk_sizes(ids.len(), threads)
+            } else {
+                vec![ids.len()]
             };
-            for (col, &d) in ids.iter().enumerate() {
-                place[d] = (blocks.len(), col);
+            let first = blocks.len();
+            let mut at = 0;
+            for (j, size) in sizes.into_iter().enumerate() {
+                let chunk = ids[at..at + size].to_vec();
+                at += size;
+                let shape = LearnerShape {
+                    num_features: features.num_features(),
+                    num_active: features.num_active(),
+                    num_actions,
+                    num_demons: chunk.len(),
+                };
+                for (col, &d) in chunk.iter().enumerate() {
+                    place[d] = (blocks.len(), col);
+                }
+                let shaping: Vec<(Option<usize>, f64)> = chunk
+                    .iter()
+                    .map(|&d| (demons[d].potential, demons[d].scale))
+                    .collect();
+                let c = Chunk {
+                    learner: spec.build(shape),
+                    rewards: vec![0.0; chunk.len()],
+                };
+                let slot = if j == 0 {
+                    Slot::Local(c)
+                } else {
+                    let m = Arc::new(Mutex::new(c));
+                    for_workers[j - 1].push((Arc::clone(&m), spec.gamma(), shaping.clone()));
+                    Slot::Shared(m)
+                };
+                owner.push(j);
+                blocks.push(Block {
+                    slot,
+                    gamma: spec.gamma(),
+                    demons: chunk,
+                    shaping,
+                });
             }
-            blocks.push(Block {
-                learner: spec.build(shape),
-                gamma: spec.gamma(),
-                rewards: vec![0.0; ids.len()],
-                demons: ids,
-            });
+            groups.push(first..blocks.len());
         }
+        // Blocks a worker that could not start would update go to the
+        // calling thread (through their lock).
+        let mut local_shared = Vec::new();
+        let live: Vec<WorkerBlocks> = for_workers.into_iter().filter(|w| !w.is_empty()).collect();
+        let (workers, shared_blocks) = if live.is_empty() {
+            (None, 0)
+        } else {
+            let (w, failed) = Workers::start(live);
+            for f in &failed {
+                for (m, _, _) in f {
+                    if let Some(b) = blocks
+                        .iter()
+                        .position(|b| matches!(&b.slot, Slot::Shared(x) if Arc::ptr_eq(x, m)))
+                    {
+                        local_shared.push(b);
+                    }
+                }
+            }
+            let shared = owner.iter().filter(|&&o| o > 0).count() - local_shared.len();
+            (Some(w), shared as u64)
+        };
         let ensemble_parts = ensembles
             .iter()
             .map(|e| {
@@ -302,14 +738,27 @@ impl Horde {
             pred_gamma: Vec::new(),
             pred_rho: Vec::new(),
             td_stats: None,
+            input: StepInput {
+                x: vec![0; na],
+                x_next: vec![0; na],
+                phi: vec![0.0; potentials.len()],
+                phi_next: vec![0.0; potentials.len()],
+                behaviour_prob: 1.0,
+                terminal_potential,
+                ..StepInput::default()
+            },
+            local_shared,
             features,
             blocks,
+            groups,
+            workers,
+            shared_blocks,
+            given: 0,
             place,
             potentials,
             demons,
             ensembles,
             ensemble_parts,
-            terminal_potential,
             num_actions,
         }
     }
@@ -335,6 +784,8 @@ impl Horde {
         let slots = self.potentials.len() + learned.len();
         self.phi.resize(slots, 0.0);
         self.phi_next.resize(slots, 0.0);
+        self.input.phi.resize(slots, 0.0);
+        self.input.phi_next.resize(slots, 0.0);
         self.pred_gamma = vec![0.0; predictions.len()];
         self.pred_rho = vec![1.0; predictions.len()];
         self.predictions = predictions;
@@ -371,7 +822,7 @@ impl Horde {
                 LearnedPotential::Value(d) => {
                     let (b, col) = self.place[d];
                     let q = &mut self.q_eval[..na];
-                    self.blocks[b].learner.q_values(col, active, q);
+                    self.blocks[b].chunk().learner.q_values(col, active, q);
                     q.iter().copied().fold(f64::NEG_INFINITY, f64::max)
                 }
             };
@@ -400,6 +851,7 @@ impl Horde {
                     PolicyRef::Demon(d) => {
                         let (b, col) = self.place[d];
                         self.blocks[b]
+                            .chunk()
                             .learner
                             .q_values(col, &self.x, &mut self.prefs);
                     }
@@ -461,12 +913,19 @@ impl Horde {
         &self.ensembles
     }
 
-    /// The learner runtimes, each with the global indices of its demons in
-    /// column order (demon `demons[c]` is the runtime's demon `c`).
-    pub fn learners(&self) -> impl Iterator<Item = (&dyn OffPolicyLearner, &[usize])> {
-        self.blocks
-            .iter()
-            .map(|b| (b.learner.as_ref(), b.demons.as_slice()))
+    /// Calls `f` on every learner runtime with the global indices of its
+    /// demons in column order (demon `demons[c]` is the runtime's demon
+    /// `c`): one per learner group, or, for a group split over threads, one
+    /// per chunk (see [`Self::with_learners_threads`]).
+    pub fn for_each_learner(&self, mut f: impl FnMut(&dyn OffPolicyLearner, &[usize])) {
+        for b in &self.blocks {
+            f(b.chunk().learner.as_ref(), &b.demons);
+        }
+    }
+
+    /// The number of learner runtimes (see [`Self::for_each_learner`]).
+    pub fn num_runtimes(&self) -> usize {
+        self.blocks.len()
     }
 
     /// Number of actions.
@@ -479,12 +938,6 @@ impl Horde {
         self.blocks[self.place[demon].0].gamma
     }
 
-    /// The learner runtime of `demon` and its column in it.
-    fn learner_of(&self, demon: usize) -> (&dyn OffPolicyLearner, usize) {
-        let (b, col) = self.place[demon];
-        (self.blocks[b].learner.as_ref(), col)
-    }
-
     /// Weight vector `name` (see [`OffPolicyLearner::weight_names`]) of
     /// demon `demon`, action-major; `None` if its learner does not expose
     /// it or `demon` is out of range. Not the hot path (it allocates).
@@ -492,15 +945,16 @@ impl Horde {
         if demon >= self.demons.len() {
             return None;
         }
-        let (l, col) = self.learner_of(demon);
-        let mut out = vec![0.0; l.shape().num_weights()];
-        l.read_weights(name, col, &mut out).then_some(out)
+        let (b, col) = self.place[demon];
+        let c = self.blocks[b].chunk();
+        let mut out = vec![0.0; c.learner.shape().num_weights()];
+        c.learner.read_weights(name, col, &mut out).then_some(out)
     }
 
     /// The names of the weight vectors of demon `demon`'s learner.
     pub fn weight_names(&self, demon: usize) -> &'static [&'static str] {
         match self.place.get(demon) {
-            Some(&(b, _)) => self.blocks[b].learner.weight_names(),
+            Some(&(b, _)) => self.blocks[b].chunk().learner.weight_names(),
             None => &[],
         }
     }
@@ -509,23 +963,82 @@ impl Horde {
     /// [`OffPolicyLearner::write_weights`]); false if refused.
     pub fn write_weights(&mut self, name: &str, demon: usize, values: &[f64]) -> bool {
         match self.place.get(demon) {
-            Some(&(b, col)) => self.blocks[b].learner.write_weights(name, col, values),
+            Some(&(b, col)) => self.blocks[b]
+                .chunk_mut()
+                .learner
+                .write_weights(name, col, values),
             None => false,
         }
     }
 
-    /// Restores the state of learner runtime `k` (in the order of
-    /// [`Self::learners`]) from [`OffPolicyLearner::save_state`]; an error
-    /// says what does not fit.
+    /// The number of learner groups (specs with at least one demon): the
+    /// states of [`Self::save_learner_states`].
+    pub fn num_learner_groups(&self) -> usize {
+        self.groups.len()
+    }
+
+    /// Every learner group's state ([`OffPolicyLearner::save_state`]), in
+    /// spec order; a split group's chunks' states concatenated array by
+    /// array, so that the states do not depend on the thread count. `None`
+    /// if a runtime does not save its state.
+    pub fn save_learner_states(&self) -> Option<Vec<crate::learner::LearnerState>> {
+        self.groups
+            .iter()
+            .map(|r| {
+                let mut merged: Option<crate::learner::LearnerState> = None;
+                for b in &self.blocks[r.clone()] {
+                    let s = b.chunk().learner.save_state()?;
+                    match merged.as_mut() {
+                        None => merged = Some(s),
+                        Some(m) => {
+                            if m.arrays.len() != s.arrays.len() {
+                                return None;
+                            }
+                            for (into, (_, v)) in m.arrays.iter_mut().zip(s.arrays) {
+                                into.1.extend_from_slice(&v);
+                            }
+                        }
+                    }
+                }
+                merged
+            })
+            .collect()
+    }
+
+    /// Restores the state of learner group `k` (in the order of
+    /// [`Self::save_learner_states`]) from a state it saved (on any number
+    /// of threads); an error says what does not fit.
     pub fn load_learner_state(
         &mut self,
         k: usize,
         state: &crate::learner::LearnerState,
     ) -> Result<(), String> {
-        match self.blocks.get_mut(k) {
-            Some(b) => b.learner.load_state(state),
-            None => Err(format!("there is no learner {k}")),
+        let Some(r) = self.groups.get(k).cloned() else {
+            return Err(format!("there is no learner {k}"));
+        };
+        if r.len() == 1 {
+            return self.blocks[r.start].chunk_mut().learner.load_state(state);
         }
+        let total: usize = self.blocks[r.clone()].iter().map(|b| b.demons.len()).sum();
+        let mut at = 0;
+        for b in &mut self.blocks[r] {
+            let n = b.demons.len();
+            let mut part = crate::learner::LearnerState::default();
+            for (name, values) in &state.arrays {
+                if values.len() % total != 0 {
+                    return Err(format!(
+                        "array `{name}` of {} values is not one vector per demon of {total} demons",
+                        values.len()
+                    ));
+                }
+                let per = values.len() / total;
+                part.arrays
+                    .push((name.clone(), values[at * per..(at + n) * per].to_vec()));
+            }
+            b.chunk_mut().learner.load_state(&part)?;
+            at += n;
+        }
+        Ok(())
     }
 
     /// The first demon in index order that is not `skip`ped (one entry per
@@ -540,7 +1053,8 @@ impl Horde {
                 .iter()
                 .map(|&d| skip.get(d).copied().unwrap_or(false))
                 .collect();
-            if let Some((col, v)) = b.learner.find_unhealthy(bound, &local) {
+            let found_here = b.chunk().learner.find_unhealthy(bound, &local);
+            if let Some((col, v)) = found_here {
                 let d = b.demons[col];
                 if found.is_none_or(|(f, _)| d < f) {
                     found = Some((d, v));
@@ -557,7 +1071,7 @@ impl Horde {
             *slot = p.value(obs);
         }
         for b in &mut self.blocks {
-            b.learner.start_episode();
+            b.chunk_mut().learner.start_episode();
         }
         if !self.predictions.is_empty() || !self.learned.is_empty() {
             self.learned_values(false);
@@ -598,33 +1112,57 @@ impl Horde {
                 self.num_actions,
             );
         }
-        for b in &mut self.blocks {
-            for (r, &d) in b.rewards.iter_mut().zip(&b.demons) {
-                let demon = &self.demons[d];
-                *r = match demon.potential {
-                    None => reward,
-                    Some(i) => {
-                        reward
-                            + demon.scale
-                                * shaping(
-                                    b.gamma,
-                                    self.phi[i],
-                                    self.phi_next[i],
-                                    terminated,
-                                    self.terminal_potential,
-                                )
+        let input = &mut self.input;
+        // (no allocation: the lengths are those of the build, or of
+        // `with_predictions`, which sizes these too)
+        input.x.clone_from(&self.x);
+        input.x_next.clone_from(&self.x_next);
+        input.phi.clone_from(&self.phi);
+        input.phi_next.clone_from(&self.phi_next);
+        input.action = action;
+        input.behaviour_prob = behaviour_prob;
+        input.reward = reward;
+        input.terminated = terminated;
+        let rewards = &mut self.rewards;
+        match &self.workers {
+            None => {
+                for b in &mut self.blocks {
+                    if let Slot::Local(c) = &mut b.slot {
+                        c.step(b.gamma, &b.shaping, input);
+                        scatter(&c.rewards, &b.demons, rewards);
                     }
-                };
-                self.rewards[d] = *r;
+                }
             }
-            b.learner.update(&Transition {
-                active: &self.x,
-                action,
-                behaviour_prob,
-                rewards: &b.rewards,
-                next_active: &self.x_next,
-                terminal: terminated,
-            });
+            Some(w) => {
+                // The workers' copy of the input, then their go; the
+                // calling thread meanwhile updates its own blocks.
+                w.shared
+                    .input
+                    .lock()
+                    .unwrap_or_else(PoisonError::into_inner)
+                    .copy_from(input);
+                w.post();
+                self.given += self.shared_blocks;
+                for b in &mut self.blocks {
+                    if let Slot::Local(c) = &mut b.slot {
+                        c.step(b.gamma, &b.shaping, input);
+                        scatter(&c.rewards, &b.demons, rewards);
+                    }
+                }
+                for &i in &self.local_shared {
+                    let b = &self.blocks[i];
+                    if let Some(mut c) = b.chunk_mut_shared() {
+                        c.step(b.gamma, &b.shaping, input);
+                    }
+                }
+                w.wait(self.given);
+                for b in &self.blocks {
+                    if let Slot::Shared(m) = &b.slot {
+                        let c = m.lock().unwrap_or_else(PoisonError::into_inner);
+                        scatter(&c.rewards, &b.demons, rewards);
+                    }
+                }
+            }
         }
         if let Some(st) = self.td_stats.as_deref_mut() {
             st.add(&self.blocks, &self.rewards);
@@ -686,7 +1224,8 @@ impl Horde {
         let Some(&(b, col)) = self.place.get(demon) else {
             return f64::NAN;
         };
-        let l = self.blocks[b].learner.as_ref();
+        let c = self.blocks[b].chunk();
+        let l = c.learner.as_ref();
         let Some(name) = l.weight_names().first() else {
             return f64::NAN;
         };
@@ -711,7 +1250,10 @@ impl Horde {
     ) -> Result<(), FeatureError> {
         self.features.active(obs, &mut self.x_eval)?;
         let (b, col) = self.place[demon];
-        self.blocks[b].learner.q_values(col, &self.x_eval, out);
+        self.blocks[b]
+            .chunk()
+            .learner
+            .q_values(col, &self.x_eval, out);
         Ok(())
     }
 
@@ -721,7 +1263,7 @@ impl Horde {
         self.features.active(obs, &mut self.x_eval)?;
         let na = self.num_actions;
         if let [b] = self.blocks.as_slice() {
-            b.learner.q_all(&self.x_eval, out);
+            b.chunk().learner.q_all(&self.x_eval, out);
             return Ok(());
         }
         for b in &self.blocks {
@@ -730,7 +1272,7 @@ impl Horde {
                 self.q_part.resize(need, 0.0);
             }
             let part = &mut self.q_part[..need];
-            b.learner.q_all(&self.x_eval, part);
+            b.chunk().learner.q_all(&self.x_eval, part);
             for (c, &d) in b.demons.iter().enumerate() {
                 out[d * na..(d + 1) * na].copy_from_slice(&part[c * na..(c + 1) * na]);
             }
@@ -749,11 +1291,14 @@ impl Horde {
         // members (a batched learner reads each row once), in the
         // ensemble's member order.
         match self.ensemble_parts[e].parts.as_slice() {
-            [(b, cols, _)] => self.blocks[*b].learner.q_members(cols, active, q),
+            [(b, cols, _)] => self.blocks[*b].chunk().learner.q_members(cols, active, q),
             parts => {
                 for (b, cols, pos) in parts {
                     let part = &mut self.q_part[..cols.len() * na];
-                    self.blocks[*b].learner.q_members(cols, active, part);
+                    self.blocks[*b]
+                        .chunk()
+                        .learner
+                        .q_members(cols, active, part);
                     for (k, &p) in pos.iter().enumerate() {
                         q[p * na..(p + 1) * na].copy_from_slice(&part[k * na..(k + 1) * na]);
                     }
@@ -769,7 +1314,7 @@ impl Horde {
             let parts = &mut self.q_parts[..ens.members.len() * stride];
             for (pos, &m) in ens.members.iter().enumerate() {
                 let (b, col) = self.place[m];
-                self.blocks[b].learner.q_parts(
+                self.blocks[b].chunk().learner.q_parts(
                     col,
                     active,
                     &mut parts[pos * stride..(pos + 1) * stride],
@@ -795,7 +1340,10 @@ impl Horde {
             PolicyRef::Demon(d) => {
                 let q = &mut self.q_eval[..na];
                 let (b, col) = self.place[d];
-                self.blocks[b].learner.q_values(col, &self.x_eval, q);
+                self.blocks[b]
+                    .chunk()
+                    .learner
+                    .q_values(col, &self.x_eval, q);
                 Ok(argmax_random_ties(q, rng))
             }
             PolicyRef::Ensemble(e) => {
@@ -950,5 +1498,222 @@ mod tests {
                 assert!(ev_fast.iter().any(|&(_, steps, _)| steps < 1000));
             }
         }
+    }
+
+    #[test]
+    fn chunk_sizes_cover_the_demons_in_whole_vectors() {
+        assert_eq!(chunk_sizes(31, 1), vec![31]);
+        assert_eq!(chunk_sizes(16, 2), vec![16]);
+        assert_eq!(chunk_sizes(31, 2), vec![16, 15]);
+        assert_eq!(chunk_sizes(1024, 2), vec![512, 512]);
+        assert_eq!(chunk_sizes(100, 3), vec![48, 32, 20]);
+        assert_eq!(chunk_sizes(0, 2), vec![0]);
+        for n in 1..200 {
+            for t in 1..6 {
+                let c = chunk_sizes(n, t);
+                assert_eq!(c.iter().sum::<usize>(), n);
+                assert!(c.len() <= t && c.iter().all(|&k| k > 0));
+                assert!(c[..c.len() - 1].iter().all(|k| k % CHUNK_DEMONS == 0));
+            }
+        }
+    }
+
+    /// Everything a threaded run must reproduce: every evaluation
+    /// `(policy, steps, action hash)`, every demon's θ and w bits, every
+    /// demon's reward of the last step, and the saved group states.
+    type Threaded = (Vec<(usize, usize, u64)>, Vec<Vec<u64>>, Vec<u64>, Vec<u64>);
+
+    /// Three learner groups (GQ(λ) λ = 0.4 uniform ties, 40 demons; TDC, 35
+    /// demons; GQ(λ) λ = 0.9 first ties in the per-demon layout, 20 demons)
+    /// on Mountain Car with a near goal (terminal steps), learning episodes
+    /// cut at 400 steps (traces cut by non-greedy actions and by time-outs),
+    /// evaluations of demons and ensembles across groups every 4 episodes,
+    /// on `threads` Horde threads.
+    fn threaded_run(threads: usize) -> Threaded {
+        let specs: Vec<Box<dyn LearnerSpec>> = vec![
+            Box::new(GqLambda::new(0.1, 0.0001, 0.99, 0.4).with_ties(GreedyTies::Uniform)),
+            Box::new(Tdc::new(0.1, 0.0001, 0.99)),
+            Box::new(
+                GqLambda::new(0.05, 0.001, 0.99, 0.9)
+                    .with_ties(GreedyTies::First)
+                    .with_layout(Layout::PerDemon),
+            ),
+        ];
+        let potentials: Vec<Box<dyn Potential>> = (0..3)
+            .map(|k| Box::new(TestPotential { k }) as Box<dyn Potential>)
+            .collect();
+        let mut demons = Vec::new();
+        for (g, n) in [(0usize, 40usize), (1, 35), (2, 20)] {
+            for i in 0..n {
+                demons.push(Demon {
+                    name: format!("g{g}/{i}"),
+                    potential: (i % 4 != 0).then_some(i % 3),
+                    scale: 1.0 + 7.0 * i as f64,
+                    learner: g,
+                });
+            }
+        }
+        // interleave the groups in demon order
+        demons.sort_by_key(|d| {
+            let i: usize = d.name[3..].parse().unwrap_or(0);
+            (i, d.learner)
+        });
+        let nd = demons.len();
+        let ensembles = vec![
+            Ensemble {
+                name: "rank".into(),
+                members: vec![90, 3, 47, 60, 1, 88],
+                rule: Box::new(Rank {}),
+            },
+            Ensemble {
+                name: "majority".into(),
+                members: (0..nd).collect(),
+                rule: Box::new(Majority {}),
+            },
+        ];
+        let refs: Vec<&dyn LearnerSpec> = specs.iter().map(|s| s.as_ref()).collect();
+        let mut horde = Horde::with_learners_threads(
+            threads,
+            Box::new(mountain_car_tile_coder()),
+            &refs,
+            potentials,
+            demons,
+            ensembles,
+            TerminalPotential::Zero,
+            3,
+        );
+        // one runtime per chunk: 3, 3, 2 chunks on 3 threads
+        let expect = match threads {
+            1 => 3,
+            2 => 6,
+            _ => 8,
+        };
+        assert_eq!(horde.num_runtimes(), expect);
+        assert_eq!(horde.num_learner_groups(), 3);
+        let evaluations = {
+            let mut beh = run_rng(7, 0, Stream::Behaviour);
+            let mut eval = run_rng(7, 0, Stream::Evaluation);
+            let mut env = MountainCarDynamics::new();
+            env.goal = -0.3;
+            let mut evaluations = Vec::new();
+            let mut terminals = 0;
+            for episode in 1..=24 {
+                env.reset();
+                assert!(horde.begin_episode(&[env.x, env.v]).is_ok());
+                for _ in 0..400 {
+                    let a = beh.random_range(0..3usize);
+                    let done = env.step(a);
+                    terminals += usize::from(done);
+                    assert!(horde
+                        .learn(a, 1.0 / 3.0, -1.0, &[env.x, env.v], done)
+                        .is_ok());
+                    if done {
+                        break;
+                    }
+                }
+                if episode % 4 == 0 {
+                    let policies = (0..nd)
+                        .map(PolicyRef::Demon)
+                        .chain((0..2).map(PolicyRef::Ensemble));
+                    for (p, policy) in policies.enumerate() {
+                        let mut e = MountainCarDynamics::new();
+                        e.goal = -0.3;
+                        let mut hash = 0u64;
+                        let mut steps = 0;
+                        while steps < 300 {
+                            let a = horde.act(policy, &[e.x, e.v], &mut eval);
+                            let a = a.unwrap_or(usize::MAX);
+                            hash = hash.wrapping_mul(31).wrapping_add(a as u64 + 1);
+                            steps += 1;
+                            if e.step(a.min(2)) {
+                                break;
+                            }
+                        }
+                        evaluations.push((p, steps, hash));
+                    }
+                }
+            }
+            assert!(terminals > 5, "terminal steps: {terminals}");
+            evaluations
+        };
+        let bits = |v: Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let weights = (0..nd)
+            .flat_map(|d| {
+                ["theta", "w"]
+                    .into_iter()
+                    .map(move |n| (d, n))
+                    .collect::<Vec<_>>()
+            })
+            .map(|(d, n)| bits(horde.weights(n, d).unwrap_or_default()))
+            .collect();
+        let rewards = bits(horde.last_rewards().to_vec());
+        let states = horde.save_learner_states().expect("built-in learners save");
+        assert_eq!(states.len(), 3);
+        let state_bits = states
+            .into_iter()
+            .flat_map(|s| s.arrays.into_iter().flat_map(|(_, v)| bits(v)))
+            .collect();
+        (evaluations, weights, rewards, state_bits)
+    }
+
+    #[test]
+    fn a_horde_gives_the_same_bits_on_any_number_of_threads() {
+        let one = threaded_run(1);
+        assert!(one.1.iter().any(|w| w.iter().any(|&b| b != 0)));
+        for threads in [2, 3] {
+            let many = threaded_run(threads);
+            assert_eq!(one.0, many.0, "evaluations differ on {threads} threads");
+            assert!(one.1 == many.1, "weights differ on {threads} threads");
+            assert!(one.2 == many.2, "rewards differ on {threads} threads");
+            assert!(one.3 == many.3, "saved states differ on {threads} threads");
+        }
+    }
+
+    #[test]
+    fn a_saved_state_loads_on_another_number_of_threads() {
+        // state saved by a 1-thread Horde after learning, loaded into a
+        // 3-thread one: every demon's weights come back
+        let build = |threads: usize| {
+            let spec = GqLambda::new(0.1, 0.0001, 0.99, 0.4);
+            let demons = (0..50)
+                .map(|i| Demon {
+                    name: format!("d{i}"),
+                    potential: Some(i % 3),
+                    scale: i as f64,
+                    learner: 0,
+                })
+                .collect();
+            let potentials: Vec<Box<dyn Potential>> = (0..3)
+                .map(|k| Box::new(TestPotential { k }) as Box<dyn Potential>)
+                .collect();
+            Horde::with_learners_threads(
+                threads,
+                Box::new(mountain_car_tile_coder()),
+                &[&spec as &dyn LearnerSpec],
+                potentials,
+                demons,
+                Vec::new(),
+                TerminalPotential::Zero,
+                3,
+            )
+        };
+        let mut a = build(1);
+        let mut env = MountainCarDynamics::new();
+        let mut beh = run_rng(3, 0, Stream::Behaviour);
+        assert!(a.begin_episode(&[env.x, env.v]).is_ok());
+        for _ in 0..500 {
+            let act = beh.random_range(0..3usize);
+            let done = env.step(act);
+            assert!(a.learn(act, 1.0 / 3.0, -1.0, &[env.x, env.v], done).is_ok());
+        }
+        let saved = a.save_learner_states().expect("saves");
+        let mut b = build(3);
+        assert_eq!(b.num_runtimes(), 3);
+        assert!(b.load_learner_state(0, &saved[0]).is_ok());
+        for d in 0..50 {
+            assert_eq!(a.weights("theta", d), b.weights("theta", d));
+            assert_eq!(a.weights("w", d), b.weights("w", d));
+        }
+        assert_eq!(b.save_learner_states(), Some(saved));
     }
 }
