@@ -25,14 +25,23 @@
 /// of the target's: the tests of this module measure both against Monte
 /// Carlo returns.
 ///
-/// `δ`, `wᵀφ` and `eᵀw` use the weights before the update. The traces are
-/// dense (one per feature, cleared by [`Self::start_episode`]); a step costs
-/// `O(n)` for `n` features. Not on any control demon's path.
+/// `δ`, `wᵀφ` and `eᵀw` use the weights before the update. The trace is
+/// one value per feature, cleared by [`Self::start_episode`], and the
+/// learner keeps the list of its non-zero entries, so a step costs
+/// `O(active + non-zero traces)`, not `O(n)` for `n` features (a trace that
+/// decays or is cut by `ρ = 0` to exactly zero leaves the list); nothing
+/// allocates after [`Self::new`]. Not on any control demon's path.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GtdLambda {
     theta: Vec<f64>,
     w: Vec<f64>,
     e: Vec<f64>,
+    /// The indices `i` with `e[i] ≠ 0` (possibly a few zeros, pruned at the
+    /// next decay), each once, in increasing order; capacity `n`, so
+    /// inserting never allocates.
+    live: Vec<usize>,
+    /// `in_live[i]`: whether `i` is in `live`.
+    in_live: Vec<bool>,
     /// Step size α of θ (per active feature: divide by the number of active
     /// features for a tile coder).
     pub alpha: f64,
@@ -49,6 +58,8 @@ impl GtdLambda {
             theta: vec![0.0; n],
             w: vec![0.0; n],
             e: vec![0.0; n],
+            live: Vec::with_capacity(n),
+            in_live: vec![false; n],
             alpha,
             beta,
             lambda,
@@ -76,7 +87,11 @@ impl GtdLambda {
 
     /// Clears the traces (at every episode start).
     pub fn start_episode(&mut self) {
-        self.e.iter_mut().for_each(|e| *e = 0.0);
+        for &i in &self.live {
+            self.e[i] = 0.0;
+            self.in_live[i] = false;
+        }
+        self.live.clear();
     }
 
     /// Learns from one transition: active features `active` of `S_t` with
@@ -104,22 +119,44 @@ impl GtdLambda {
         };
         let delta = cumulant + gamma_next * v_next - v;
         let decay = gamma * self.lambda;
-        for e in &mut self.e {
-            *e *= decay;
+        // Decay the non-zero traces; those that reach zero leave the list,
+        // which stays in increasing index order, so that every sum below
+        // adds the same terms in the same order as over all n features
+        // (the zeros it skips add nothing): the results are those of the
+        // dense loops bit for bit.
+        let mut keep = 0;
+        for k in 0..self.live.len() {
+            let i = self.live[k];
+            self.e[i] *= decay;
+            if self.e[i] == 0.0 {
+                self.in_live[i] = false;
+            } else {
+                self.live[keep] = i;
+                keep += 1;
+            }
         }
+        self.live.truncate(keep);
         for &i in active.iter().filter(|&&i| i < n) {
             self.e[i] += 1.0;
+            if !self.in_live[i] {
+                self.in_live[i] = true;
+                // at most n distinct indices: within the capacity
+                let at = self.live.partition_point(|&j| j < i);
+                self.live.insert(at, i);
+            }
         }
         let mut e_w = 0.0;
-        for (e, w) in self.e.iter_mut().zip(&self.w) {
-            *e *= rho;
-            e_w += *e * w;
+        for &i in &self.live {
+            self.e[i] *= rho;
+            e_w += self.e[i] * self.w[i];
         }
         let w_phi: f64 = active.iter().filter(|&&i| i < n).map(|&i| self.w[i]).sum();
         let (a, b) = (self.alpha, self.beta);
-        for ((t, w), &e) in self.theta.iter_mut().zip(self.w.iter_mut()).zip(&self.e) {
-            *t += a * delta * e;
-            *w += b * delta * e;
+        // θ and w move only where the trace is non-zero.
+        for &i in &self.live {
+            let e = self.e[i];
+            self.theta[i] += a * delta * e;
+            self.w[i] += b * delta * e;
         }
         if gamma_next != 0.0 {
             let corr = a * gamma_next * (1.0 - self.lambda) * e_w;
@@ -325,6 +362,102 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The update with dense loops over every feature, as this learner
+    /// computed it before it kept a list of its non-zero traces (test only).
+    #[allow(clippy::too_many_arguments)]
+    fn dense_step(
+        g: &mut (Vec<f64>, Vec<f64>, Vec<f64>),
+        (alpha, beta, lambda): (f64, f64, f64),
+        active: &[usize],
+        gamma: f64,
+        rho: f64,
+        cumulant: f64,
+        next_active: &[usize],
+        gamma_next: f64,
+    ) {
+        let (theta, w, e) = g;
+        let value = |t: &[f64], x: &[usize]| x.iter().map(|&i| t[i]).sum::<f64>();
+        let v = value(theta, active);
+        let v_next = if gamma_next == 0.0 {
+            0.0
+        } else {
+            value(theta, next_active)
+        };
+        let delta = cumulant + gamma_next * v_next - v;
+        for x in e.iter_mut() {
+            *x *= gamma * lambda;
+        }
+        for &i in active {
+            e[i] += 1.0;
+        }
+        let mut e_w = 0.0;
+        for (x, wi) in e.iter_mut().zip(w.iter()) {
+            *x *= rho;
+            e_w += *x * wi;
+        }
+        let w_phi: f64 = active.iter().map(|&i| w[i]).sum();
+        for ((t, wi), &x) in theta.iter_mut().zip(w.iter_mut()).zip(e.iter()) {
+            *t += alpha * delta * x;
+            *wi += beta * delta * x;
+        }
+        if gamma_next != 0.0 {
+            let corr = alpha * gamma_next * (1.0 - lambda) * e_w;
+            for &i in next_active {
+                theta[i] -= corr;
+            }
+        }
+        for &i in active {
+            w[i] -= beta * w_phi;
+        }
+    }
+
+    #[test]
+    fn sparse_traces_give_the_dense_equations() {
+        // Random transitions over 12 features (2 active), random ρ with
+        // zeros (cut traces), γ = 0 states, episode starts: the learner
+        // with its list of non-zero traces against dense loops over every
+        // feature, bit for bit.
+        let (n, params) = (12, (0.1, 0.05, 0.8));
+        let mut g = GtdLambda::new(n, params.0, params.1, params.2);
+        let mut dense = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut rng = run_rng(4, 0, Stream::Behaviour);
+        let features = |rng: &mut Pcg64| {
+            // two tilings: the second's tile after the first's, as a tile coder orders them
+            let a = rng.random_range(0..n / 2);
+            [a, n / 2 + rng.random_range(0..n / 2)]
+        };
+        let mut x = features(&mut rng);
+        let mut gamma = 0.9;
+        for t in 0..3000 {
+            if t % 97 == 0 {
+                g.start_episode();
+                dense.2.iter_mut().for_each(|e| *e = 0.0);
+            }
+            let next = features(&mut rng);
+            let rho = [0.0, 0.5, 1.0, 2.0][rng.random_range(0..4)];
+            let gamma_next = if rng.random_range(0..10) == 0 {
+                0.0
+            } else {
+                0.9
+            };
+            let c = rng.random_range(-1.0..1.0);
+            g.update(&x, gamma, rho, c, &next, gamma_next);
+            dense_step(&mut dense, params, &x, gamma, rho, c, &next, gamma_next);
+            x = next;
+            gamma = gamma_next;
+        }
+        for (a, b) in g
+            .theta()
+            .iter()
+            .zip(&dense.0)
+            .chain(g.w().iter().zip(&dense.1))
+        {
+            assert_eq!(a.to_bits(), b.to_bits(), "{a} vs {b}");
+        }
+        assert!(g.theta().iter().any(|&t| t.abs() > 0.01));
+        assert!(g.live.len() <= n);
     }
 
     #[test]
