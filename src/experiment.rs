@@ -13,11 +13,16 @@
 //! Runs are independent and seeded from `(seed, run index)`: results do not
 //! depend on the number of threads or on which thread ran which run.
 
-use crate::config::{glob_match, DemonEntry, ExperimentConfig, OnDivergence};
+use crate::config::{
+    glob_match, CumulantConfig, DemonEntry, ExperimentConfig, LearnedPotentialConfig, OnDivergence,
+    TargetConfig,
+};
 use crate::env::Environment;
 use crate::error::{Diagnostics, HordeError, Result};
 use crate::features::FeatureMap;
+use crate::gvf::{Cumulant, LearnedPotential, PredictionDemon, TargetPolicy, Termination};
 use crate::horde::{Demon, Ensemble, Horde, PolicyRef};
+use crate::learner::prediction::GtdLambda;
 use crate::learner::LearnerSpec;
 use crate::potential::Potential;
 use crate::rng::{mix64, run_rng, run_seed, Pcg64, Stream};
@@ -88,6 +93,25 @@ pub struct RunResult {
     /// The learning diagnostics (`[output] diagnostics = true`), ordered by
     /// episode then demon; empty when off.
     pub diagnostics: Vec<DiagnosticRow>,
+    /// Every prediction demon's prediction at every prediction state at
+    /// every evaluation, ordered by episode, prediction, then state; empty
+    /// without `[[predictions]]`.
+    pub predictions: Vec<PredictionRow>,
+}
+
+/// One prediction demon's prediction at one state at one evaluation (a row
+/// of `predictions.csv`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PredictionRow {
+    /// The evaluation's episode (learning episodes done).
+    pub episode: usize,
+    /// The prediction demon (index into [`Experiment::predictions`]).
+    pub prediction: usize,
+    /// The state: 0 the run's start state, `k ≥ 1` entry `k − 1` of
+    /// `prediction_states` (see [`Experiment::prediction_states`]).
+    pub state: usize,
+    /// The prediction `θᵀφ(s)`.
+    pub value: f64,
 }
 
 /// One demon's learning diagnostics at one evaluation (`[output]
@@ -167,7 +191,16 @@ pub struct Experiment {
     potentials: Vec<Box<dyn Potential>>,
     ensembles: Vec<Ensemble>,
     policies: Vec<(String, PolicyKind)>,
+    /// The prediction demons, with zero weights (each run clones them).
+    predictions: Vec<PredictionDemon>,
+    /// The learned potentials, in the potential slots after `potentials`.
+    learned: Vec<LearnedPotential>,
 }
+
+/// The key of the random stream that draws a run's prediction start state
+/// (a control character: no policy name can hold one, so it is no
+/// policy's evaluation stream).
+const PREDICTION_START_STREAM: &str = "\u{0}prediction start state";
 
 impl Experiment {
     /// Validates every value and cross-reference of `config` (all problems
@@ -204,7 +237,12 @@ impl Experiment {
                 bound.insert(name.clone(), b);
             }
         }
-        let potential_names: Vec<String> = cfg.potentials.keys().cloned().collect();
+        let potential_names: Vec<String> = cfg
+            .potentials
+            .keys()
+            .chain(cfg.learned_potentials.keys())
+            .cloned()
+            .collect();
         let known_potentials = if potential_names.is_empty() {
             "none are defined: add a [potentials.NAME] section".to_string()
         } else {
@@ -221,7 +259,7 @@ impl Experiment {
         for (i, d) in cfg.demons.iter().enumerate() {
             let field = format!("demons[{i}]");
             if let Some(p) = &d.potential {
-                if !cfg.potentials.contains_key(p) {
+                if !cfg.potentials.contains_key(p) && !cfg.learned_potentials.contains_key(p) {
                     diag.push(
                         &format!("{field}.potential"),
                         format!("unknown potential `{p}` ({known_potentials})"),
@@ -245,7 +283,7 @@ impl Experiment {
                 );
             }
             for (j, p) in g.potentials.iter().enumerate() {
-                if !cfg.potentials.contains_key(p) {
+                if !cfg.potentials.contains_key(p) && !cfg.learned_potentials.contains_key(p) {
                     diag.push(
                         &format!("{field}.potentials[{j}]"),
                         format!("unknown potential `{p}` ({known_potentials})"),
@@ -324,6 +362,19 @@ impl Experiment {
             diag.scoped(&format!("{field}.voting"), |d| e.voting.validate(d));
             members.push(idx);
         }
+        crate::config::validate_predictions(
+            &cfg.predictions,
+            &cfg.learned_potentials,
+            &cfg.prediction_states,
+            &space,
+            &crate::config::Known {
+                potentials: cfg.potentials.keys().map(String::as_str).collect(),
+                learned: cfg.learned_potentials.keys().map(String::as_str).collect(),
+                demons: demons.iter().map(|d| d.name.as_str()).collect(),
+                ensembles: cfg.ensembles.iter().map(|e| e.name.as_str()).collect(),
+            },
+            &mut diag,
+        );
         let p = &cfg.protocol;
         diag.scoped("protocol", |d| {
             d.at_least("runs", p.runs, 1);
@@ -355,6 +406,12 @@ impl Experiment {
             }
             if let Some(n) = cfg.output.checkpoint_every {
                 d.at_least("checkpoint_every", n, 1);
+                if !cfg.predictions.is_empty() {
+                    d.push(
+                        "checkpoint_every",
+                        "not with [[predictions]]: a checkpoint does not hold the prediction demons' weights and traces, so a resumed run would not be the same run; remove checkpoint_every or the predictions",
+                    );
+                }
                 for g in &groups {
                     if !g.spec.can_checkpoint() {
                         d.push(
@@ -400,7 +457,31 @@ impl Experiment {
         demon_list: Vec<DemonEntry>,
         members: Vec<Vec<usize>>,
     ) -> Result<Self> {
+        // The hand-made potentials some demon or cumulant uses, in order of
+        // first use (demons first), then every learned potential.
+        let learned_names: Vec<String> = config.learned_potentials.keys().cloned().collect();
         let mut used: Vec<String> = Vec::new();
+        let cumulant_potentials = config.predictions.iter().filter_map(|p| match &p.cumulant {
+            CumulantConfig::Potential(n) => Some(n),
+            _ => None,
+        });
+        for p in demon_list
+            .iter()
+            .filter_map(|d| d.potential.as_ref())
+            .chain(cumulant_potentials)
+        {
+            if !learned_names.contains(p) && !used.contains(p) {
+                used.push(p.clone());
+            }
+        }
+        let slot = |p: &str| -> Option<usize> {
+            used.iter().position(|u| u == p).or_else(|| {
+                learned_names
+                    .iter()
+                    .position(|u| u == p)
+                    .map(|j| used.len() + j)
+            })
+        };
         let mut demons = Vec::with_capacity(demon_list.len());
         for DemonEntry {
             name,
@@ -409,13 +490,12 @@ impl Experiment {
             learner,
         } in demon_list
         {
-            let potential = potential.map(|p| match used.iter().position(|u| *u == p) {
-                Some(i) => i,
-                None => {
-                    used.push(p);
-                    used.len() - 1
-                }
-            });
+            let potential = match potential {
+                None => None,
+                Some(p) => Some(slot(&p).ok_or_else(|| {
+                    HordeError::Results(format!("internal: potential `{p}` has no slot"))
+                })?),
+            };
             demons.push(Demon {
                 name,
                 potential,
@@ -444,6 +524,71 @@ impl Experiment {
                 rule: e.voting.clone(),
             })
             .collect();
+        let demon_index = |n: &str| demons.iter().position(|d| d.name == n);
+        let internal = |what: &str, n: &str| {
+            HordeError::Results(format!("internal: {what} `{n}` vanished after validation"))
+        };
+        let (nf, nk) = (features.num_features(), features.num_active());
+        let mut predictions = Vec::with_capacity(config.predictions.len());
+        for p in &config.predictions {
+            let dim = |n: &str| space.index_of(n).ok_or_else(|| internal("dimension", n));
+            let cumulant = match &p.cumulant {
+                CumulantConfig::Reward => Cumulant::Reward,
+                CumulantConfig::Observation(n) => Cumulant::Observation(dim(n)?),
+                CumulantConfig::Potential(n) => {
+                    Cumulant::Potential(slot(n).ok_or_else(|| internal("potential", n))?)
+                }
+                CumulantConfig::Constant(c) => Cumulant::Constant(*c),
+            };
+            let termination = match &p.termination {
+                None => None,
+                Some(t) => Some(Termination {
+                    dimension: dim(&t.dimension)?,
+                    at_least: t.at_least,
+                }),
+            };
+            let target = match &p.target {
+                TargetConfig::Uniform => TargetPolicy::Uniform,
+                TargetConfig::Behaviour => TargetPolicy::Behaviour,
+                TargetConfig::Greedy(n) => match demon_index(n) {
+                    Some(d) => TargetPolicy::Greedy(PolicyRef::Demon(d)),
+                    None => match ensembles.iter().position(|e| e.name == *n) {
+                        Some(e) => TargetPolicy::Greedy(PolicyRef::Ensemble(e)),
+                        None => return Err(internal("policy", n)),
+                    },
+                },
+            };
+            let (alpha, beta, lambda, steps) = p.learner.parameters();
+            predictions.push(PredictionDemon {
+                name: p.name.clone(),
+                cumulant,
+                gamma: p.gamma,
+                termination,
+                target,
+                learner: GtdLambda::new(
+                    nf,
+                    steps.per_weight(alpha, nk),
+                    steps.per_weight(beta, nk),
+                    lambda,
+                ),
+                drop_rho: false,
+            });
+        }
+        let mut learned = Vec::with_capacity(learned_names.len());
+        for l in config.learned_potentials.values() {
+            learned.push(match l {
+                LearnedPotentialConfig::Prediction(n) => LearnedPotential::Prediction(
+                    config
+                        .predictions
+                        .iter()
+                        .position(|p| p.name == *n)
+                        .ok_or_else(|| internal("prediction", n))?,
+                ),
+                LearnedPotentialConfig::Value(n) => {
+                    LearnedPotential::Value(demon_index(n).ok_or_else(|| internal("demon", n))?)
+                }
+            });
+        }
         let mut policies: Vec<(String, PolicyKind)> = demons
             .iter()
             .map(|d| (d.name.clone(), PolicyKind::Demon))
@@ -463,7 +608,39 @@ impl Experiment {
             potentials,
             ensembles,
             policies,
+            predictions,
+            learned,
         })
+    }
+
+    /// The prediction demons (`[[predictions]]`) as each run starts them
+    /// (zero weights), in config order.
+    pub fn predictions(&self) -> &[PredictionDemon] {
+        &self.predictions
+    }
+
+    /// Makes every prediction demon ignore the importance ratio (`ρ = 1`
+    /// whatever the policies), as RLPark's prediction demon does: **biased**
+    /// off-policy (it learns the behaviour's values, not the target's). For
+    /// tests and for showing that bias only; no config can ask for it.
+    pub fn drop_importance_ratios(&mut self) {
+        for p in &mut self.predictions {
+            p.drop_rho = true;
+        }
+    }
+
+    /// The states at which predictions are recorded in run `run`: the run's
+    /// start state (drawn once per run by the environment's `reset` from a
+    /// stream of its own, so it changes nothing else; the start state
+    /// itself for a task with a fixed start), then `prediction_states`.
+    pub fn prediction_states(&self, run: usize) -> Vec<Vec<f64>> {
+        let mut env = self.config.environment.clone();
+        let mut rng = evaluation_rng(self.config.seed, run, PREDICTION_START_STREAM);
+        let mut start = vec![0.0; self.space.len()];
+        env.reset(&mut rng, &mut start);
+        std::iter::once(start)
+            .chain(self.config.prediction_states.iter().cloned())
+            .collect()
     }
 
     /// The (validated, bound) configuration.
@@ -558,7 +735,10 @@ impl Experiment {
                     .saturating_mul(self.num_actions as u64)
                     .saturating_mul(4 * 8),
             );
-        per_horde = per_horde.saturating_add(own);
+        // Per prediction demon: θ, w, e (f64), the list and flags of its
+        // non-zero traces, per feature.
+        let gvfs = (self.predictions.len() as u64).saturating_mul((nf as u64).saturating_mul(33));
+        per_horde = per_horde.saturating_add(own).saturating_add(gvfs);
         let hordes = threads.max(1).min(runs_to_do.max(1));
         let evaluations = (self.config.protocol.evaluation_episodes().len() as u64)
             .saturating_mul(self.policies.len() as u64)
@@ -578,7 +758,7 @@ impl Experiment {
     /// A fresh Horde for one run (zero weights).
     pub fn new_horde(&self) -> Horde {
         let specs: Vec<&dyn LearnerSpec> = self.learners.iter().map(|(_, s)| s.as_ref()).collect();
-        Horde::with_learners(
+        let horde = Horde::with_learners(
             self.features.clone(),
             &specs,
             self.potentials.clone(),
@@ -586,7 +766,12 @@ impl Experiment {
             self.ensembles.clone(),
             self.config.shaping.terminal_potential,
             self.num_actions,
-        )
+        );
+        if self.predictions.is_empty() && self.learned.is_empty() {
+            horde
+        } else {
+            horde.with_predictions(self.predictions.clone(), self.learned.clone())
+        }
     }
 
     /// Performs run `run` (deterministic in `(seed, run)`).
@@ -705,6 +890,13 @@ impl Experiment {
         let diagnose = self.config.output.diagnostics && !replay;
         let mut diagnostics = Vec::new();
         let mut scratch = Vec::new();
+        let predict = !self.predictions.is_empty() && !replay;
+        let prediction_states = if predict {
+            self.prediction_states(run)
+        } else {
+            Vec::new()
+        };
+        let mut predictions = Vec::new();
         if diagnose {
             horde.enable_diagnostics();
         }
@@ -762,6 +954,9 @@ impl Experiment {
                 )?;
                 if diagnose {
                     diagnostic_rows(&mut horde, 0, &mut scratch, &mut diagnostics);
+                }
+                if predict {
+                    prediction_rows(&mut horde, 0, &prediction_states, &mut predictions)?;
                 }
             }
         }
@@ -849,6 +1044,9 @@ impl Experiment {
                     if diagnose {
                         diagnostic_rows(&mut horde, episode, &mut scratch, &mut diagnostics);
                     }
+                    if predict {
+                        prediction_rows(&mut horde, episode, &prediction_states, &mut predictions)?;
+                    }
                 }
             }
             if let (Some(n), Some(dir)) = (checkpoint_every, out) {
@@ -876,6 +1074,7 @@ impl Experiment {
             learning_steps,
             divergences,
             diagnostics,
+            predictions,
         }))
     }
 
@@ -1123,4 +1322,25 @@ fn diagnostic_rows(
             theta_norm: horde.primary_weight_norm(demon, scratch),
         });
     }
+}
+
+/// Appends every prediction demon's prediction at every state of `states`
+/// at evaluation `episode` to `out`.
+fn prediction_rows(
+    horde: &mut Horde,
+    episode: usize,
+    states: &[Vec<f64>],
+    out: &mut Vec<PredictionRow>,
+) -> Result<()> {
+    for prediction in 0..horde.predictions().len() {
+        for (state, obs) in states.iter().enumerate() {
+            out.push(PredictionRow {
+                episode,
+                prediction,
+                state,
+                value: horde.prediction(prediction, obs)?,
+            });
+        }
+    }
+    Ok(())
 }

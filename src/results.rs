@@ -26,7 +26,12 @@
 //! - with `[output] diagnostics = true`, `diagnostics/run_RRRRR.csv`: per
 //!   evaluation and demon, the mean `|δ|` of the learning transitions since
 //!   the previous evaluation and `‖θ‖` ([`DIAGNOSTICS_HEADER`]), written
-//!   (durably, whole) before the run's rows of `curves.csv`.
+//!   (durably, whole) before the run's rows of `curves.csv`;
+//! - with `[[predictions]]`, `predictions.csv`: every prediction at every
+//!   prediction state at every evaluation,
+//!   `run,episode,prediction,state,value` ([`PREDICTIONS_HEADER`]),
+//!   appended and synced run by run before the run's rows of `curves.csv`
+//!   and rewritten sorted by run at the end, like `curves.csv`.
 //!
 //! Every file that replaces another is written beside it, synced, renamed
 //! over it, and the folder synced: after a crash or a full disk each file is
@@ -45,6 +50,7 @@ mod curves;
 pub(crate) mod durable;
 mod lock;
 mod names;
+mod predictions;
 
 pub use curves::{
     complete_runs, parse_curves, read_curves, runs_from_rows, write_curve_rows, write_diagnostics,
@@ -52,6 +58,7 @@ pub use curves::{
 };
 pub use lock::{FolderLock, LockHolder, LOCK_FILE};
 pub(crate) use names::{check_policy_names, problem as name_problem};
+pub use predictions::{read_predictions, records_per_run, write_predictions, PREDICTIONS_HEADER};
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> HordeError + '_ {
     move |e| HordeError::Io {
@@ -281,6 +288,9 @@ pub struct ResultsDir {
     curves: File,
     /// Length of `curves.csv` after the last complete run.
     curves_len: u64,
+    /// With `[[predictions]]`: `predictions.csv` and its length after the
+    /// last complete run.
+    predictions: Option<(File, u64)>,
     _lock: FolderLock,
 }
 
@@ -350,6 +360,8 @@ impl ResultsDir {
                 )));
             }
             done = complete_runs(&curves_path, experiment)?;
+            // a run done in curves.csv without all its predictions runs again
+            done = predictions::attach(dir, experiment, done)?;
         }
         if fresh {
             // a fresh start keeps no saved weights or checkpoints of before
@@ -386,6 +398,16 @@ impl ResultsDir {
             }
             Ok(())
         })?;
+        let predictions_path = dir.join("predictions.csv");
+        if !experiment.predictions().is_empty() {
+            durable::replace_with(&predictions_path, |w| {
+                writeln!(w, "{PREDICTIONS_HEADER}")?;
+                for r in &done {
+                    write_predictions(w, experiment, r)?;
+                }
+                Ok(())
+            })?;
+        }
         durable::replace(&dir.join("config.toml"), config_text.as_bytes())?;
         write_json(
             &dir.join("manifest.json"),
@@ -399,11 +421,22 @@ impl ResultsDir {
             .open(&curves_path)
             .map_err(io_err(&curves_path))?;
         let curves_len = curves.metadata().map_err(io_err(&curves_path))?.len();
+        let predictions = if experiment.predictions().is_empty() {
+            None
+        } else {
+            let f = OpenOptions::new()
+                .append(true)
+                .open(&predictions_path)
+                .map_err(io_err(&predictions_path))?;
+            let len = f.metadata().map_err(io_err(&predictions_path))?.len();
+            Some((f, len))
+        };
         Ok((
             Self {
                 dir: dir.to_path_buf(),
                 curves,
                 curves_len,
+                predictions,
                 _lock: lock,
             },
             done,
@@ -428,6 +461,23 @@ impl ResultsDir {
             std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
             let path = dir.join(format!("run_{:05}.csv", result.run));
             durable::replace_with(&path, |w| write_diagnostics(w, experiment, result))?;
+        }
+        if let Some((file, len)) = self.predictions.as_mut() {
+            // whole and synced before the run counts as done in curves.csv
+            let mut buf = Vec::with_capacity(48 * result.predictions.len());
+            write_predictions(&mut buf, experiment, result).map_err(io_err(&self.dir))?;
+            match file.write_all(&buf).and_then(|_| file.sync_data()) {
+                Ok(()) => *len += buf.len() as u64,
+                Err(e) => {
+                    // best effort: records of a run not done are dropped on resume
+                    let _ = file.set_len(*len).and_then(|_| file.sync_data());
+                    return Err(HordeError::WriteFailed {
+                        path: self.dir.join("predictions.csv"),
+                        what: format!("appending run {}", result.run),
+                        source: e,
+                    });
+                }
+            }
         }
         let mut buf = Vec::with_capacity(64 * result.evaluations.len());
         write_rows(&mut buf, experiment, result).map_err(io_err(&self.dir))?;
@@ -467,7 +517,18 @@ impl ResultsDir {
         let path = self.dir.join("curves.csv");
         // close the appended file before replacing it; the lock stays held
         drop(self.curves);
+        let has_predictions = self.predictions.is_some();
+        drop(self.predictions);
         results.sort_by_key(|r| r.run);
+        if has_predictions {
+            durable::replace_with(&self.dir.join("predictions.csv"), |w| {
+                writeln!(w, "{PREDICTIONS_HEADER}")?;
+                for r in results.iter() {
+                    write_predictions(w, experiment, r)?;
+                }
+                Ok(())
+            })?;
+        }
         durable::replace_with(&path, |w| {
             writeln!(w, "{CURVES_HEADER}")?;
             for r in results.iter() {
@@ -518,9 +579,10 @@ pub fn merge_dirs(
                 m.config_hash
             )));
         }
-        for r in complete_runs(&dir.join("curves.csv"), experiment)? {
+        let complete = complete_runs(&dir.join("curves.csv"), experiment)?;
+        for r in predictions::attach(dir, experiment, complete)? {
             match runs.get(&r.run) {
-                Some(prev) if prev.evaluations != r.evaluations => {
+                Some(prev) if prev.evaluations != r.evaluations || prev.predictions != r.predictions => {
                     return Err(HordeError::Results(format!(
                         "run {} appears in two folders with different results (the second is {}): refusing to merge",
                         r.run,

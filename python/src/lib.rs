@@ -1185,6 +1185,11 @@ impl PyHorde {
     #[pyo3(signature = (out, text, force=false))]
     fn open_results(&mut self, out: PathBuf, text: &str, force: bool) -> PyResult<Vec<usize>> {
         guard(|| {
+            if !self.exp.predictions().is_empty() {
+                return Err(PyValueError::new_err(
+                    "[[predictions]] are learned by horde.run and `horde run` only: the gymnasium runner does not learn them; remove the predictions or use horde.run",
+                ));
+            }
             let (d, done) = ResultsDir::open(&out, text, &self.exp, force).map_err(|e| {
                 PyRuntimeError::new_err(format!(
                     "cannot use the results folder {}: {e}",
@@ -1225,6 +1230,7 @@ impl PyHorde {
                 learning_steps,
                 divergences: Vec::new(),
                 diagnostics: Vec::new(),
+                predictions: Vec::new(),
             };
             if let Some(d) = self.results.as_mut() {
                 d.append(&self.exp, &r).map_err(to_py)?;

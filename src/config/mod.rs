@@ -55,6 +55,12 @@
 //! [`LearnerGrid`]); demons then name theirs (`learner = "NAME"`,
 //! `[[demon_grid]] learners = ["pattern", ...]`).
 //!
+//! Prediction demons (`[[predictions]]`, general value functions learned
+//! from the same stream), learned potentials (`[learned_potentials.NAME]`,
+//! named by demons like `[potentials]`) and the states their predictions
+//! are recorded at (`prediction_states`) are described in [`predictions`]'s
+//! types: [`PredictionConfig`], [`LearnedPotentialConfig`].
+//!
 //! An optional `[output]` section ([`OutputConfig`]) asks `horde run` to
 //! save every demon's learned weights (`weights = "final"` or
 //! `{ every = N }`) and to checkpoint the runs in flight
@@ -82,10 +88,16 @@ use std::path::Path;
 
 mod learners;
 mod overrides;
+pub mod predictions;
 
 pub(crate) use learners::{names as learner_names, select as select_learners};
 pub use learners::{LearnerGrid, LearnerGroup};
 pub use overrides::{apply_overrides, Override};
+pub(crate) use predictions::{validate as validate_predictions, Known};
+pub use predictions::{
+    CumulantConfig, LearnedPotentialConfig, PredictionConfig, PredictionLearnerConfig,
+    TargetConfig, TerminationConfig,
+};
 
 /// A whole experiment, as read from a config file.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -133,6 +145,22 @@ pub struct ExperimentConfig {
     /// Ensembles of demons and their voting rules.
     #[serde(default)]
     pub ensembles: Vec<EnsembleConfig>,
+    /// Prediction demons (general value functions) learned from the same
+    /// stream (`[[predictions]]`, see [`PredictionConfig`]); their
+    /// predictions are recorded in `predictions.csv`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub predictions: Vec<PredictionConfig>,
+    /// Potentials whose `Φ(s)` is a prediction demon's or a control demon's
+    /// current estimate (`[learned_potentials.NAME]`, see
+    /// [`LearnedPotentialConfig`]); demons and cumulants name them like
+    /// `[potentials]` entries.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub learned_potentials: BTreeMap<String, LearnedPotentialConfig>,
+    /// Observations at which every prediction is recorded at every
+    /// evaluation, after the run's start state (state 0 of
+    /// `predictions.csv`; these are states 1, 2, ...).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub prediction_states: Vec<Vec<f64>>,
     /// Runs, episodes, evaluation schedule and step limit.
     pub protocol: Protocol,
     /// Numerical health checks.

@@ -42,13 +42,13 @@ pub struct CurveRow {
 }
 
 /// A CSV writer of `curves.csv` records over `out`.
-struct RecordWriter<W: Write> {
-    csv: csv::Writer<W>,
+pub(super) struct RecordWriter<W: Write> {
+    pub(super) csv: csv::Writer<W>,
     num: String,
 }
 
 impl<W: Write> RecordWriter<W> {
-    fn new(out: W) -> Self {
+    pub(super) fn new(out: W) -> Self {
         Self {
             csv: csv::WriterBuilder::new()
                 .quote_style(csv::QuoteStyle::Necessary)
@@ -58,7 +58,7 @@ impl<W: Write> RecordWriter<W> {
         }
     }
 
-    fn number(&mut self, value: impl std::fmt::Display) -> io::Result<()> {
+    pub(super) fn number(&mut self, value: impl std::fmt::Display) -> io::Result<()> {
         self.num.clear();
         // writing to a String cannot fail
         let _ = write!(self.num, "{value}");
@@ -85,13 +85,13 @@ impl<W: Write> RecordWriter<W> {
         self.csv.write_record(None::<&[u8]>).map_err(csv_io)
     }
 
-    fn finish(mut self) -> io::Result<()> {
+    pub(super) fn finish(mut self) -> io::Result<()> {
         self.csv.flush()
     }
 }
 
 /// The I/O error inside a `csv` error (its kind kept, e.g. a full disk).
-fn csv_io(e: csv::Error) -> io::Error {
+pub(super) fn csv_io(e: csv::Error) -> io::Error {
     match e.into_kind() {
         csv::ErrorKind::Io(e) => e,
         other => io::Error::other(format!("{other:?}")),
@@ -178,7 +178,7 @@ pub fn read_curves(path: &Path) -> Result<Vec<CurveRow>> {
 /// written completely: it ends with a line end that is not inside a quoted
 /// field (an even number of quotes; every quote of a quoted field is one of
 /// a pair).
-fn is_terminated(tail: &[u8]) -> bool {
+pub(super) fn is_terminated(tail: &[u8]) -> bool {
     matches!(tail.last(), Some(b'\n' | b'\r'))
         && tail.iter().filter(|&&b| b == b'"').count() % 2 == 0
 }
@@ -365,6 +365,8 @@ pub fn runs_from_rows(
                 divergences: Vec::new(),
                 // in diagnostics/, not curves.csv
                 diagnostics: Vec::new(),
+                // in predictions.csv (see `predictions::attach`)
+                predictions: Vec::new(),
             });
         }
     }
