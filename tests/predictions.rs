@@ -414,7 +414,11 @@ fn mistakes_in_predictions_are_errors_naming_the_field_and_the_allowed_values() 
         (
             "target = \"behaviour\"",
             "target = \"greedyy\"",
-            &["predictions[3].target", "unknown variant `greedyy`", "`uniform`, `behaviour`, `greedy`"],
+            &[
+                "predictions[3].target",
+                "unknown variant `greedyy`",
+                "`uniform`, `behaviour`, `greedy`",
+            ],
         ),
         (
             "target = \"behaviour\"",
