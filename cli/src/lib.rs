@@ -502,6 +502,21 @@ fn cmd_check(
             names.join(", ")
         );
     }
+    let cfg = exp.config();
+    for p in &cfg.predictions {
+        let json = serde_json::to_string(p).unwrap_or_default();
+        outln!("  predict  {:<16} {json}", p.name);
+    }
+    for (name, l) in &cfg.learned_potentials {
+        let json = serde_json::to_string(l).unwrap_or_default();
+        outln!("  learned  {name:<16} {json}");
+    }
+    if !cfg.predictions.is_empty() {
+        outln!(
+            "  predictions recorded at the run's start state and {} more state(s)",
+            cfg.prediction_states.len()
+        );
+    }
     Ok(())
 }
 

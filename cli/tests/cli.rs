@@ -483,3 +483,24 @@ fn horde_threads_change_nothing_but_the_speed_and_bad_values_are_named() {
         );
     }
 }
+
+#[test]
+fn check_lists_prediction_demons_and_learned_potentials() {
+    let cfg = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../experiments/beyond/mountain_car_learned.toml");
+    let o = horde_ok(&["check", arg(&cfg)]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "predict  return_behaviour",
+        "predict  return_greedy",
+        "learned  v_behaviour",
+        "learned  v_base",
+        "\"value\":\"base\"",
+        "predictions recorded at the run's start state and",
+    ] {
+        assert!(
+            out.contains(needle),
+            "`horde check` lacks `{needle}`:\n{out}"
+        );
+    }
+}
