@@ -285,6 +285,25 @@ pub enum HordeError {
         /// The configured bound.
         bound: f64,
     },
+    /// A prediction demon's weights became non-finite or exceeded
+    /// `health.weight_bound`. A prediction has no policy to mark as
+    /// diverged, so this ends the run whatever `health.on_divergence` says
+    /// (its `predictions.csv` rows would be silently wrong).
+    #[error("run {run}: prediction demon `{prediction}` diverged in learning episode {episode} (after {step} steps of that episode): a weight is {value:e}, beyond health.weight_bound = {bound:e}; lower its learner's step sizes (alpha, beta) or lambda")]
+    PredictionDiverged {
+        /// Run index.
+        run: usize,
+        /// Prediction demon name.
+        prediction: String,
+        /// Learning episode (1-based) in which it was detected.
+        episode: usize,
+        /// Steps of that episode completed when it was detected.
+        step: usize,
+        /// The offending weight.
+        value: f64,
+        /// The configured bound.
+        bound: f64,
+    },
 }
 
 impl HordeError {

@@ -1114,6 +1114,18 @@ impl Experiment {
                              clean_at: &mut u64,
                              marked: &mut Vec<Option<usize>>|
              -> std::result::Result<(), Halt> {
+                if let Some((i, value)) =
+                    horde.find_unhealthy_prediction(self.config.health.weight_bound)
+                {
+                    return Err(Halt::Error(HordeError::PredictionDiverged {
+                        run,
+                        prediction: horde.predictions()[i].name.clone(),
+                        episode,
+                        step,
+                        value,
+                        bound: self.config.health.weight_bound,
+                    }));
+                }
                 while let Some((d, value)) = self.scan(horde, marked) {
                     if stop {
                         return Err(Halt::Diverged {

@@ -1064,6 +1064,19 @@ impl Horde {
         found
     }
 
+    /// First prediction demon with a non-finite weight (θ or w) or one
+    /// beyond `bound` in magnitude: `(prediction, offending value)`.
+    pub fn find_unhealthy_prediction(&self, bound: f64) -> Option<(usize, f64)> {
+        self.predictions.iter().enumerate().find_map(|(i, p)| {
+            p.learner
+                .theta()
+                .iter()
+                .chain(p.learner.w())
+                .find(|v| !v.is_finite() || v.abs() > bound)
+                .map(|&v| (i, v))
+        })
+    }
+
     /// Starts a learning episode at observation `obs` (clears traces).
     pub fn begin_episode(&mut self, obs: &[f64]) -> Result<(), FeatureError> {
         self.features.active(obs, &mut self.x)?;

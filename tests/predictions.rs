@@ -628,3 +628,33 @@ scale = 1.0
     }
     assert!(changed > 50, "{changed}");
 }
+
+#[test]
+fn a_diverging_prediction_demon_ends_the_run_with_an_error_in_either_health_mode() {
+    // "cost" with a step size far too large for its features: its weights
+    // grow without bound; no policy can be marked for it, so both modes
+    // refuse to record its predictions
+    for mode in ["mark", "stop"] {
+        let text = corridor(
+            SKEWED,
+            "\"uniform\"",
+            200,
+            &format!("[health]\non_divergence = \"{mode}\"\nweight_bound = 1e6"),
+        )
+        .replacen(
+            "alpha = 0.001, beta = 0.0005, lambda = 0.5",
+            "alpha = 40.0, beta = 0.0005, lambda = 0.5",
+            1,
+        );
+        let exp = experiment(&text);
+        let err = exp.run(0).expect_err("the prediction diverges").to_string();
+        assert!(
+            err.contains("prediction demon `cost` diverged"),
+            "{mode}: {err}"
+        );
+        assert!(err.contains("health.weight_bound"), "{mode}: {err}");
+    }
+    // the same config with the configured step sizes runs
+    let fine = corridor(SKEWED, "\"uniform\"", 200, "[health]\nweight_bound = 1e6");
+    assert!(experiment(&fine).run(0).is_ok());
+}
