@@ -1393,6 +1393,79 @@ mod tests {
     /// every 5 episodes an evaluation of each demon's greedy policy and of
     /// both ensembles. Returns every evaluation `(policy, steps, hash of its
     /// actions)` and the final weights.
+    /// The learning protocol of the Horde tests on Mountain Car.
+    struct TestProtocol {
+        /// Seed of the behaviour and evaluation streams (run 0).
+        seed: u64,
+        /// A nearer goal than the task's (more terminal steps), if any.
+        goal: Option<f64>,
+        episodes: usize,
+        /// Steps per learning episode (a cut is a time-out).
+        max_steps: usize,
+        /// An evaluation every `every` episodes.
+        every: usize,
+        eval_steps: usize,
+    }
+
+    /// Learns uniform-random episodes with `horde` and evaluates every demon
+    /// (`nd`) and both ensembles greedily every `p.every` episodes: every
+    /// evaluation `(policy, steps, action hash)`, and the number of terminal
+    /// learning steps.
+    fn learn_and_evaluate(
+        horde: &mut Horde,
+        nd: usize,
+        p: &TestProtocol,
+    ) -> (Vec<(usize, usize, u64)>, usize) {
+        let mut beh = run_rng(p.seed, 0, Stream::Behaviour);
+        let mut eval = run_rng(p.seed, 0, Stream::Evaluation);
+        let task = || {
+            let mut e = MountainCarDynamics::new();
+            if let Some(g) = p.goal {
+                e.goal = g;
+            }
+            e
+        };
+        let mut env = task();
+        let mut evaluations = Vec::new();
+        let mut terminals = 0;
+        for episode in 1..=p.episodes {
+            env.reset();
+            assert!(horde.begin_episode(&[env.x, env.v]).is_ok());
+            for _ in 0..p.max_steps {
+                let a = beh.random_range(0..3usize);
+                let done = env.step(a);
+                terminals += usize::from(done);
+                assert!(horde
+                    .learn(a, 1.0 / 3.0, -1.0, &[env.x, env.v], done)
+                    .is_ok());
+                if done {
+                    break;
+                }
+            }
+            if episode % p.every == 0 {
+                let policies = (0..nd)
+                    .map(PolicyRef::Demon)
+                    .chain((0..2).map(PolicyRef::Ensemble));
+                for (k, policy) in policies.enumerate() {
+                    let mut e = task();
+                    let mut hash = 0u64;
+                    let mut steps = 0;
+                    while steps < p.eval_steps {
+                        let a = horde.act(policy, &[e.x, e.v], &mut eval);
+                        let a = a.unwrap_or(usize::MAX);
+                        hash = hash.wrapping_mul(31).wrapping_add(a as u64 + 1);
+                        steps += 1;
+                        if e.step(a.min(2)) {
+                            break;
+                        }
+                    }
+                    evaluations.push((k, steps, hash));
+                }
+            }
+        }
+        (evaluations, terminals)
+    }
+
     /// Every evaluation `(policy, steps, action hash)` and every demon's θ.
     type Outcome = (Vec<(usize, usize, u64)>, Vec<Vec<f64>>);
 
@@ -1438,44 +1511,18 @@ mod tests {
             TerminalPotential::Zero,
             3,
         );
-        let mut beh = run_rng(5, 0, Stream::Behaviour);
-        let mut eval = run_rng(5, 0, Stream::Evaluation);
-        let mut env = MountainCarDynamics::new();
-        let mut evaluations = Vec::new();
-        for episode in 1..=40 {
-            env.reset();
-            assert!(horde.begin_episode(&[env.x, env.v]).is_ok());
-            for _ in 0..1000 {
-                let a = beh.random_range(0..3usize);
-                let done = env.step(a);
-                assert!(horde
-                    .learn(a, 1.0 / 3.0, -1.0, &[env.x, env.v], done)
-                    .is_ok());
-                if done {
-                    break;
-                }
-            }
-            if episode % 5 == 0 {
-                let policies = (0..nd)
-                    .map(PolicyRef::Demon)
-                    .chain((0..2).map(PolicyRef::Ensemble));
-                for (p, policy) in policies.enumerate() {
-                    let mut e = MountainCarDynamics::new();
-                    let mut hash = 0u64;
-                    let mut steps = 0;
-                    while steps < 1000 {
-                        let a = horde.act(policy, &[e.x, e.v], &mut eval);
-                        let a = a.unwrap_or(usize::MAX);
-                        hash = hash.wrapping_mul(31).wrapping_add(a as u64 + 1);
-                        steps += 1;
-                        if e.step(a.min(2)) {
-                            break;
-                        }
-                    }
-                    evaluations.push((p, steps, hash));
-                }
-            }
-        }
+        let (evaluations, _) = learn_and_evaluate(
+            &mut horde,
+            nd,
+            &TestProtocol {
+                seed: 5,
+                goal: None,
+                episodes: 40,
+                max_steps: 1000,
+                every: 5,
+                eval_steps: 1000,
+            },
+        );
         let theta = (0..nd)
             .map(|d| horde.weights("theta", d).unwrap_or_default())
             .collect();
@@ -1603,52 +1650,19 @@ mod tests {
         };
         assert_eq!(horde.num_runtimes(), expect);
         assert_eq!(horde.num_learner_groups(), 3);
-        let evaluations = {
-            let mut beh = run_rng(7, 0, Stream::Behaviour);
-            let mut eval = run_rng(7, 0, Stream::Evaluation);
-            let mut env = MountainCarDynamics::new();
-            env.goal = -0.3;
-            let mut evaluations = Vec::new();
-            let mut terminals = 0;
-            for episode in 1..=24 {
-                env.reset();
-                assert!(horde.begin_episode(&[env.x, env.v]).is_ok());
-                for _ in 0..400 {
-                    let a = beh.random_range(0..3usize);
-                    let done = env.step(a);
-                    terminals += usize::from(done);
-                    assert!(horde
-                        .learn(a, 1.0 / 3.0, -1.0, &[env.x, env.v], done)
-                        .is_ok());
-                    if done {
-                        break;
-                    }
-                }
-                if episode % 4 == 0 {
-                    let policies = (0..nd)
-                        .map(PolicyRef::Demon)
-                        .chain((0..2).map(PolicyRef::Ensemble));
-                    for (p, policy) in policies.enumerate() {
-                        let mut e = MountainCarDynamics::new();
-                        e.goal = -0.3;
-                        let mut hash = 0u64;
-                        let mut steps = 0;
-                        while steps < 300 {
-                            let a = horde.act(policy, &[e.x, e.v], &mut eval);
-                            let a = a.unwrap_or(usize::MAX);
-                            hash = hash.wrapping_mul(31).wrapping_add(a as u64 + 1);
-                            steps += 1;
-                            if e.step(a.min(2)) {
-                                break;
-                            }
-                        }
-                        evaluations.push((p, steps, hash));
-                    }
-                }
-            }
-            assert!(terminals > 5, "terminal steps: {terminals}");
-            evaluations
-        };
+        let (evaluations, terminals) = learn_and_evaluate(
+            &mut horde,
+            nd,
+            &TestProtocol {
+                seed: 7,
+                goal: Some(-0.3),
+                episodes: 24,
+                max_steps: 400,
+                every: 4,
+                eval_steps: 300,
+            },
+        );
+        assert!(terminals > 5, "terminal steps: {terminals}");
         let bits = |v: Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         let weights = (0..nd)
             .flat_map(|d| {
