@@ -767,6 +767,39 @@ fn config_of_groups(lambdas: &[f64], demons: usize) -> String {
     text
 }
 
+/// One step of a recorded trajectory: (action, reward, next observation,
+/// terminal, last step of its episode).
+pub type TrajectoryStep = (usize, f64, [f64; 2], bool, bool);
+
+/// A recorded uniform-random Mountain Car trajectory of `len` steps (seed
+/// 2015, run 0), episodes cut after `max_episode_steps`: its start
+/// observation and its steps, to drive whole Horde steps in a benchmark.
+pub fn mountain_car_trajectory(
+    len: usize,
+    max_episode_steps: usize,
+) -> Result<([f64; 2], Vec<TrajectoryStep>), HordeError> {
+    let mut env = MountainCar::paper();
+    let mut erng = run_rng(2015, 0, Stream::Environment);
+    let mut brng = run_rng(2015, 0, Stream::Behaviour);
+    let mut obs = [0.0; 2];
+    env.reset(&mut erng, &mut obs);
+    let start_obs = obs;
+    let mut steps = Vec::with_capacity(len);
+    let mut in_episode = 0;
+    while steps.len() < len {
+        let a = brng.random_range(0..3usize);
+        let o = env.step(a, &mut erng, &mut obs)?;
+        in_episode += 1;
+        let last = o.terminated || in_episode == max_episode_steps;
+        steps.push((a, o.reward, obs, o.terminated, last));
+        if last {
+            env.reset(&mut erng, &mut obs);
+            in_episode = 0;
+        }
+    }
+    Ok((start_obs, steps))
+}
+
 /// Whole-Horde learning steps per second (features, potentials, shaped
 /// rewards and every group's update) of [`grouped_config`]`(groups,
 /// demons)`, replaying a recorded uniform-random Mountain Car trajectory
@@ -823,26 +856,7 @@ fn hordes_step_throughput(
         }
         hordes.push(h);
     }
-    // A recorded trajectory: (action, reward, next observation, terminal).
-    let mut env = MountainCar::paper();
-    let mut erng = run_rng(2015, 0, Stream::Environment);
-    let mut brng = run_rng(2015, 0, Stream::Behaviour);
-    let mut obs = [0.0; 2];
-    env.reset(&mut erng, &mut obs);
-    let start_obs = obs;
-    let mut steps = Vec::with_capacity(20_000);
-    let mut in_episode = 0;
-    while steps.len() < 20_000 {
-        let a = brng.random_range(0..3usize);
-        let o = env.step(a, &mut erng, &mut obs)?;
-        in_episode += 1;
-        let last = o.terminated || in_episode == 2000;
-        steps.push((a, o.reward, obs, o.terminated, last));
-        if last {
-            env.reset(&mut erng, &mut obs);
-            in_episode = 0;
-        }
-    }
+    let (start_obs, steps) = mountain_car_trajectory(20_000, 2000)?;
     for h in &mut hordes {
         h.begin_episode(&start_obs)?;
     }

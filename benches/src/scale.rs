@@ -54,9 +54,6 @@ use horde::config::ExperimentConfig;
 use horde::error::HordeError;
 use horde::experiment::Experiment;
 use horde::learner::{GqLambda, OffPolicyLearner};
-use horde::rng::{run_rng, Stream};
-use horde_plugins::horde_mountain_car::MountainCar;
-use rand::RngExt;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Barrier, Mutex};
 use std::time::{Duration, Instant};
@@ -332,26 +329,7 @@ pub fn horde_threads_throughput(
     let exp = Experiment::from_config(config, "scale")?;
     let total = exp.demons().len();
     let mut h = exp.new_horde_threads(threads);
-    let mut env = MountainCar::paper();
-    let mut erng = run_rng(2015, 0, Stream::Environment);
-    let mut brng = run_rng(2015, 0, Stream::Behaviour);
-    let mut obs = [0.0; 2];
-    use horde::env::Environment;
-    env.reset(&mut erng, &mut obs);
-    let start_obs = obs;
-    let mut steps = Vec::with_capacity(20_000);
-    let mut in_episode = 0;
-    while steps.len() < 20_000 {
-        let a = brng.random_range(0..3usize);
-        let o = env.step(a, &mut erng, &mut obs)?;
-        in_episode += 1;
-        let last = o.terminated || in_episode == 1000;
-        steps.push((a, o.reward, obs, o.terminated, last));
-        if last {
-            env.reset(&mut erng, &mut obs);
-            in_episode = 0;
-        }
-    }
+    let (start_obs, steps) = crate::mountain_car_trajectory(20_000, 1000)?;
     {
         h.begin_episode(&start_obs)?;
         let mut at = 0;
