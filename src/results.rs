@@ -321,7 +321,9 @@ impl ResultsDir {
     ///   `curves.csv` that is not this experiment's (see [`runs_from_rows`]).
     ///
     /// A `summary.json` and `meta.json` left from before are removed: they
-    /// exist only once the folder is finished.
+    /// exist only once the folder is finished. A folder whose curves are
+    /// stored gzipped (`curves.csv.gz` and no `curves.csv`) is refused
+    /// unless `fresh`.
     pub fn open(
         dir: &Path,
         config_text: &str,
@@ -342,6 +344,15 @@ impl ResultsDir {
     ) -> Result<(Self, Vec<RunResult>)> {
         let hash = config_hash(experiment.config());
         let curves_path = dir.join("curves.csv");
+        if !fresh && !curves_path.exists() && dir.join("curves.csv.gz").exists() {
+            // a committed folder stored gzipped (the report reads it): resuming
+            // would not see its runs and would silently run them all again
+            return Err(HordeError::Results(format!(
+                "{} stores its curves gzipped (curves.csv.gz), which a run cannot resume: \
+                 gunzip it to resume the folder, or overwrite it to start afresh",
+                dir.display()
+            )));
+        }
         let mut done = Vec::new();
         if !fresh && curves_path.exists() {
             let m = match Manifest::load(dir) {

@@ -168,6 +168,16 @@ fn a_run_cut_mid_line_is_dropped_on_resume_and_rerun_identically() {
         let b = std::fs::read(cut.join(file)).expect("cut");
         assert!(a == b, "{file} differs after a cut and a resume");
     }
+    // a folder stored gzipped is refused, not silently run again
+    let gz = dir.join("gz");
+    std::fs::create_dir_all(&gz).expect("mkdir");
+    std::fs::write(gz.join("curves.csv.gz"), b"not read").expect("write");
+    let e = ResultsDir::open(&gz, "cfg", &exp, false)
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("curves.csv.gz") && e.contains("gunzip"), "{e}");
+    assert!(ResultsDir::open(&gz, "cfg", &exp, true).is_ok());
     // a different config is refused
     let other = experiment(&GQ.replace("0.0001", "0.001"), "");
     let e = ResultsDir::open(&cut, "cfg", &other, false)

@@ -208,9 +208,9 @@ pub fn reproduce(
         let folder = out.join(job.folder);
         eprintln!("== {} -> {}", path.display(), folder.display());
         if is_complete(&path, &folder) {
-            // Resuming a finished folder would run nothing but rewrite its meta.json
-            // (and the wall time the report quotes): leave it as it is.
-            eprintln!("   already complete: every run of this config is in its curves.csv");
+            // Nothing to run: leave the folder as it is (a run would also refuse a
+            // folder stored as curves.csv.gz, which the report reads).
+            eprintln!("   already complete: every run of this config is in its curves");
             dirs.push(folder);
             continue;
         }
