@@ -751,9 +751,9 @@ impl<'a> Robustness<'a> {
             )?;
             writeln!(
                 w,
-                "| # | verdict at the picks | over the combinations | combinations that flip it |"
+                "| # | verdict at the picks | over the combinations | A significantly larger / smaller than B | combinations that flip it |"
             )?;
-            writeln!(w, "|---|---|---|---|")?;
+            writeln!(w, "|---|---|---|---|---|")?;
             for r in &self.picks {
                 let flips = if r.flips.is_empty() {
                     "–".to_string()
@@ -764,14 +764,46 @@ impl<'a> Robustness<'a> {
                 };
                 writeln!(
                     w,
-                    "| {} | {} | {} | {} |",
+                    "| {} | {} | {} | {} / {} | {} |",
                     r.id,
                     r.at_pick.cell(),
                     r.cell(),
+                    r.a_larger,
+                    r.a_smaller,
                     flips
                 )?;
             }
             writeln!(w)?;
+            // how far the policies move over the scales the sweep calls equal
+            let mut spreads = Vec::new();
+            for (i, label) in ["d₁", "d₂", "d₃"].iter().enumerate() {
+                spreads.push((*label, robustness::spread(sens, &self.tuned, i + 1, None)));
+            }
+            for (k, label) in [(2, "E₁ (rank)"), (3, "E₂ (rank)")] {
+                spreads.push((
+                    label,
+                    robustness::spread(sens, &self.tuned, k, Some("rank")),
+                ));
+            }
+            if spreads.iter().any(|s| s.1.is_some()) {
+                writeln!(
+                    w,
+                    "How far each tuned policy moves over those scales (mean of the per-run means):\n"
+                )?;
+                writeln!(w, "| policy | lowest | highest |")?;
+                writeln!(w, "|---|---|---|")?;
+                for (label, s) in spreads {
+                    if let Some(((lo, lo_at), (hi, hi_at))) = s {
+                        writeln!(
+                            w,
+                            "| {label} | {} ({lo_at}) | {} ({hi_at}) |",
+                            fmt1(lo),
+                            fmt1(hi)
+                        )?;
+                    }
+                }
+                writeln!(w)?;
+            }
         }
         // --- the choices
         if !self.ablations.is_empty() {

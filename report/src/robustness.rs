@@ -133,6 +133,12 @@ pub struct PickRow {
     /// The combinations whose verdict differs from the pick's, as
     /// `position 10, height 3`.
     pub flips: Vec<String>,
+    /// Of the tested combinations, how many have A significantly larger
+    /// than B, and how many significantly smaller (Welch p < [`ALPHA`]; A
+    /// and B as in the claim).
+    pub a_larger: usize,
+    /// See [`PickRow::a_larger`].
+    pub a_smaller: usize,
 }
 
 impl PickRow {
@@ -158,8 +164,9 @@ impl PickRow {
 }
 
 /// A tested combination: the bits of the scales the claim involves, its
-/// verdict there, and its label.
-type Seen = (Vec<u64>, Verdict, String);
+/// verdict there, its label, and the sign of a significant difference A − B
+/// (0 when not significant).
+type Seen = (Vec<u64>, Verdict, String, i8);
 
 /// The verdicts of [`TUNED_CLAIMS`] over every combination of the scales of
 /// `sets`: the tuned demons and ensembles from `sens` (the scale-sensitivity
@@ -244,14 +251,18 @@ pub fn pick_sensitivity(main: &ResultSet, sens: &ResultSet, sets: &[TunedSet]) -
                 continue;
             };
             let key: Vec<u64> = dims.iter().map(|&d| combo[d].to_bits()).collect();
-            if seen.iter().any(|(k, _, _)| *k == key) {
+            if seen.iter().any(|x| x.0 == key) {
                 continue;
             }
             let label: Vec<String> = dims
                 .iter()
                 .map(|&d| format!("{} {}", sets[d].potential, combo[d]))
                 .collect();
-            seen.push((key, claim.verdict, label.join(", ")));
+            let sign = match claim.welch {
+                Some(t) if t.p < ALPHA => t.t.signum() as i8,
+                _ => 0,
+            };
+            seen.push((key, claim.verdict, label.join(", "), sign));
         }
     }
     seen.into_iter()
@@ -269,9 +280,64 @@ pub fn pick_sensitivity(main: &ResultSet, sens: &ResultSet, sets: &[TunedSet]) -
                     .filter(|x| x.1 != at_pick && x.1 != Verdict::NotRun)
                     .map(|x| x.2.clone())
                     .collect(),
+                a_larger: v.iter().filter(|x| x.3 > 0).count(),
+                a_smaller: v.iter().filter(|x| x.3 < 0).count(),
             }
         })
         .collect()
+}
+
+/// Over every combination of the scales of `sets` for the potentials
+/// `0..k` (`k` = 1 … 3), the policy with the lowest and the one with the
+/// highest mean per-run value: potential `k − 1`'s demon alone when
+/// `rule` is `None`, else the ensemble of the `k` demons with that voting.
+/// Each as (mean, `position 10, height 3` label); `None` if a
+/// combination's policy is missing.
+pub fn spread(
+    sens: &ResultSet,
+    sets: &[TunedSet],
+    k: usize,
+    rule: Option<&str>,
+) -> Option<((f64, String), (f64, String))> {
+    let mut combos: Vec<Vec<f64>> = vec![Vec::new()];
+    let dims: Vec<usize> = match rule {
+        None => vec![k - 1],
+        Some(_) => (0..k).collect(),
+    };
+    for &d in &dims {
+        combos = combos
+            .into_iter()
+            .flat_map(|c| {
+                sets[d].scales.iter().map(move |&(x, _)| {
+                    let mut c = c.clone();
+                    c.push(x);
+                    c
+                })
+            })
+            .collect();
+    }
+    let mut found: Vec<(f64, String)> = Vec::new();
+    for c in &combos {
+        let demons: Option<Vec<&str>> = dims
+            .iter()
+            .zip(c)
+            .map(|(&d, &x)| demon_of(sens, &sets[d].potential, x))
+            .collect();
+        let name = match rule {
+            None => demons?.first().copied(),
+            Some(r) => ensemble_of(sens, &demons?, r),
+        }?;
+        let mean = mean_sd(&sens.get(name)?.per_run_means()).0;
+        let label: Vec<String> = dims
+            .iter()
+            .zip(c)
+            .map(|(&d, x)| format!("{} {x}", sets[d].potential))
+            .collect();
+        found.push((mean, label.join(", ")));
+    }
+    let lo = found.iter().min_by(|a, b| a.0.total_cmp(&b.0))?.clone();
+    let hi = found.iter().max_by(|a, b| a.0.total_cmp(&b.0))?.clone();
+    Some((lo, hi))
 }
 
 /// The demon of `set` shaped with `potential` at `scale` (by its role).
@@ -510,6 +576,19 @@ mod tests {
         assert_eq!(a.at_pick, Verdict::Reproduced);
         assert_eq!((a.combos, a.reproduced, a.not_run), (2, 1, 0));
         assert_eq!(a.flips, vec!["position 10".to_string()]);
+        // d1 is significantly above the base, position@10 is not
+        assert_eq!((a.a_larger, a.a_smaller), (1, 0));
+        let ((lo, lo_at), (hi, hi_at)) = spread(&sens, &sets, 1, None).unwrap();
+        assert_eq!(
+            (lo_at.as_str(), hi_at.as_str()),
+            ("position 10", "position 30")
+        );
+        assert!(
+            (lo - -301.0).abs() < 1.0 && (hi - -200.0).abs() < 1.0,
+            "{lo} {hi}"
+        );
+        // no ensembles in this folder
+        assert!(spread(&sens, &sets, 3, Some("rank")).is_none());
         assert!(!a.robust());
         assert!(a.cell().contains("depends on the pick"));
         let b = row("MC-1b");
