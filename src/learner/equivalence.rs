@@ -389,3 +389,65 @@ fn batched_layout_is_bit_identical_for_every_demon_count() {
         }
     }
 }
+
+#[test]
+fn batched_gq_lambda_is_bit_identical_when_a_feature_repeats() {
+    // A feature map may list one index twice (a hashing collision): the
+    // reference then accumulates its trace, its Q term and its w update
+    // twice. The batched learner must do the same, with the same bits. Every
+    // step here lists its first feature again at the end, and its fourth
+    // again in the middle.
+    let stream = Recorded::mountain_car(4000, 400, -0.42, 11);
+    let twice = |x: &[usize]| {
+        let mut v = x.to_vec();
+        v.insert(5, x[3]);
+        v.push(x[0]);
+        v
+    };
+    for n in [DEMONS, 40] {
+        for (lambda, form) in [
+            (0.6, TraceForm::RhoOnOldTrace),
+            (0.6, TraceForm::RhoOnWholeTrace),
+        ] {
+            let spec = GqLambda::new(0.1, 0.01, 0.99, lambda).with_trace_form(form);
+            let mut shape = stream.shape(n);
+            shape.num_active += 2;
+            let mut fast: BatchedGq<f64> = spec.batched(shape);
+            let mut reference: PerDemonGq = spec.per_demon(shape);
+            fast.start_episode();
+            reference.start_episode();
+            let demons = DemonSet::new(n);
+            let mut r = vec![0.0; n];
+            for i in 0..stream.steps.len() {
+                let st = stream.steps[i];
+                let t = transition(&demons, 0.99, &stream, i, &mut r);
+                let (x, x_next) = (twice(t.active), twice(t.next_active));
+                let t = Transition {
+                    active: &x,
+                    next_active: &x_next,
+                    ..t
+                };
+                fast.update(&t);
+                reference.update(&t);
+                if st.last {
+                    fast.start_episode();
+                    reference.start_episode();
+                }
+            }
+            for d in 0..n {
+                let what = format!("{n} demons, {form:?}, demon {d}");
+                assert_eq!(
+                    bits(&theta(&fast, d)),
+                    bits(&theta(&reference, d)),
+                    "θ {what}"
+                );
+                assert_eq!(
+                    bits(&secondary(&fast, d)),
+                    bits(&secondary(&reference, d)),
+                    "w {what}"
+                );
+            }
+            assert!(secondary(&fast, 1).iter().any(|&v| v != 0.0));
+        }
+    }
+}
