@@ -1,9 +1,7 @@
 //! [`BatchedGq`]: Greedy-GQ(λ) on feature-major weights with a shared
 //! trace history.
 
-use super::{
-    add_into, add_scaled, row, row_mut, scale_into, sub_rows, sum_rows, Columns, Real, Scratch,
-};
+use super::{add_into, row, row_mut, scale_into, sub_rows, sum_rows, Columns, Real, Scratch};
 use crate::learner::{LearnerShape, OffPolicyLearner, Params, TraceForm, Transition};
 
 /// One entry of the shared trace history.
@@ -226,8 +224,6 @@ impl<T: Real> OffPolicyLearner for BatchedGq<T> {
 
         // wᵀφ with the old w.
         sum_rows(&cols.w, a * nf, t.active, nd, &mut s.w_phi);
-        scale_into(&mut s.step, alpha, &s.delta);
-        scale_into(&mut s.coef, beta, &s.delta);
 
         // One pass over the window, in history order. At the first entry of
         // each row (`p < lo`, the union): e ← γλρ e (a zero factor cuts),
@@ -266,15 +262,16 @@ impl<T: Real> OffPolicyLearner for BatchedGq<T> {
                 if hi <= en.t {
                     // Every demon's trace holds this entry.
                     if own {
+                        // αδ and βδ from δ in registers (the same products
+                        // as `s.step` and `s.coef`): one load instead of two.
                         let tr = row_mut(&mut cols.theta, en.j, nd);
-                        let steps = s.step.iter().zip(&s.coef);
                         let rows = wr.iter_mut().zip(tr.iter_mut()).zip(er);
-                        for ((acc, ((w, th), &e)), (&st, &co)) in
-                            self.w_e.iter_mut().zip(rows).zip(steps)
+                        for ((acc, ((w, th), &e)), &d) in
+                            self.w_e.iter_mut().zip(rows).zip(&s.delta)
                         {
                             *acc += *w * e;
-                            *th += st * e;
-                            *w += co * e;
+                            *th += (alpha * d) * e;
+                            *w += (beta * d) * e;
                         }
                     } else {
                         for ((acc, &w), &e) in self.w_e.iter_mut().zip(wr.iter()).zip(er) {
@@ -285,14 +282,14 @@ impl<T: Real> OffPolicyLearner for BatchedGq<T> {
                     let t_en = T::cut(en.t - lo);
                     if own {
                         let tr = row_mut(&mut cols.theta, en.j, nd);
-                        let steps = s.step.iter().zip(&s.coef).zip(&self.cut_f);
+                        let steps = s.delta.iter().zip(&self.cut_f);
                         let rows = wr.iter_mut().zip(tr.iter_mut()).zip(er);
-                        for ((acc, ((w, th), &e)), ((&st, &co), &c)) in
+                        for ((acc, ((w, th), &e)), (&d, &c)) in
                             self.w_e.iter_mut().zip(rows).zip(steps)
                         {
                             *acc += T::keep_if(*w * e, c <= t_en);
-                            *th += st * e;
-                            *w += co * e;
+                            *th += (alpha * d) * e;
+                            *w += (beta * d) * e;
                         }
                     } else {
                         for (((acc, &w), &e), &c) in
@@ -317,9 +314,14 @@ impl<T: Real> OffPolicyLearner for BatchedGq<T> {
         // θ += αδe and w += βδe for the rows that occur again later.
         for en in &self.hist {
             if en.p < lo && self.last_seen[en.j] != en.t {
+                // One pass over e and δ for both updates.
                 let er = row(&self.e, en.j, nd);
-                add_scaled(row_mut(&mut cols.theta, en.j, nd), &s.step, er);
-                add_scaled(row_mut(&mut cols.w, en.j, nd), &s.coef, er);
+                let tr = row_mut(&mut cols.theta, en.j, nd);
+                let wr = row_mut(&mut cols.w, en.j, nd);
+                for (((th, w), &e), &d) in tr.iter_mut().zip(wr.iter_mut()).zip(er).zip(&s.delta) {
+                    *th += (alpha * d) * e;
+                    *w += (beta * d) * e;
+                }
             }
         }
 

@@ -262,38 +262,56 @@ fn scale_into<T: Real>(out: &mut [T], k: T, x: &[T]) {
     }
 }
 
-/// `acc[d] += s[d] · x[d]`.
-#[inline(always)]
-fn add_scaled<T: Real>(acc: &mut [T], s: &[T], x: &[T]) {
-    for ((a, &s), &v) in acc.iter_mut().zip(s).zip(x) {
-        *a += s * v;
-    }
-}
-
-/// Demons per register block of [`sum_rows`].
+/// Demons per register block of [`sum_rows`] and [`sub_rows`] for short
+/// rows.
 const BLOCK: usize = 16;
+
+/// Demons per register block for rows of more than [`WIDE_FROM`] demons:
+/// 512 bytes of f64 (eight 64-byte vectors), long enough runs of each row for
+/// the hardware prefetcher, few enough values to stay in registers.
+const WIDE_BLOCK: usize = 64;
+
+/// Rows longer than this use [`WIDE_BLOCK`].
+const WIDE_FROM: usize = 4 * BLOCK;
 
 /// `acc[d] = Σ_k m[(base + active[k]) · nd + d]`, summed in the order of
 /// `active` from 0 for every demon `d < nd` (the same additions, in the same
 /// order, as `fill(0)` followed by one [`add_into`] per row). The demons are
-/// taken in blocks of [`BLOCK`] held in registers across all the rows, so
-/// each row costs its loads only, not a load and store of `acc` as well
-/// (measured: `docs/performance.md`, "Register blocks").
+/// taken in blocks of [`BLOCK`] (or [`WIDE_BLOCK`] for long rows) held in
+/// registers across all the rows, so each row costs its loads only, not a
+/// load and store of `acc` as well (measured: `docs/performance.md`,
+/// "Register blocks").
 #[inline]
 fn sum_rows<T: Real>(m: &[T], base: usize, active: &[usize], nd: usize, acc: &mut [T]) {
-    let full = nd - nd % BLOCK;
+    if nd > WIDE_FROM {
+        sum_rows_blocked::<T, WIDE_BLOCK>(m, base, active, nd, acc);
+    } else {
+        sum_rows_blocked::<T, BLOCK>(m, base, active, nd, acc);
+    }
+}
+
+/// [`sum_rows`] in blocks of `B` demons.
+#[inline(always)]
+fn sum_rows_blocked<T: Real, const B: usize>(
+    m: &[T],
+    base: usize,
+    active: &[usize],
+    nd: usize,
+    acc: &mut [T],
+) {
+    let full = nd - nd % B;
     let mut c = 0;
     while c < full {
-        let mut a = [T::zero(); BLOCK];
+        let mut a = [T::zero(); B];
         for &i in active {
             let start = (base + i) * nd + c;
-            let r = &m[start..start + BLOCK];
+            let r = &m[start..start + B];
             for (x, &v) in a.iter_mut().zip(r) {
                 *x += v;
             }
         }
-        acc[c..c + BLOCK].copy_from_slice(&a);
-        c += BLOCK;
+        acc[c..c + B].copy_from_slice(&a);
+        c += B;
     }
     if full < nd {
         let tail = &mut acc[full..nd];
@@ -306,29 +324,38 @@ fn sum_rows<T: Real>(m: &[T], base: usize, active: &[usize], nd: usize, acc: &mu
 }
 
 /// `m[(base + active[k]) · nd + d] −= v[d]` for every `k` and demon `d`
-/// (the same subtractions as one [`sub_into`] per row). Up to 64 demons `v`
-/// is held in registers block by block; beyond, whole rows at a time stream
-/// better (measured: `docs/performance.md`, "Register blocks").
+/// (the same subtractions as one [`sub_into`] per row), `v` held in
+/// registers block by block ([`BLOCK`], or [`WIDE_BLOCK`] for long rows).
 #[inline]
 fn sub_rows<T: Real>(m: &mut [T], base: usize, active: &[usize], nd: usize, v: &[T]) {
-    if nd > 4 * BLOCK {
-        for &i in active {
-            sub_into(row_mut(m, base + i, nd), v);
-        }
-        return;
+    if nd > WIDE_FROM {
+        sub_rows_blocked::<T, WIDE_BLOCK>(m, base, active, nd, v);
+    } else {
+        sub_rows_blocked::<T, BLOCK>(m, base, active, nd, v);
     }
-    let full = nd - nd % BLOCK;
+}
+
+/// [`sub_rows`] in blocks of `B` demons.
+#[inline(always)]
+fn sub_rows_blocked<T: Real, const B: usize>(
+    m: &mut [T],
+    base: usize,
+    active: &[usize],
+    nd: usize,
+    v: &[T],
+) {
+    let full = nd - nd % B;
     let mut c = 0;
     while c < full {
-        let mut b = [T::zero(); BLOCK];
-        b.copy_from_slice(&v[c..c + BLOCK]);
+        let mut b = [T::zero(); B];
+        b.copy_from_slice(&v[c..c + B]);
         for &i in active {
             let start = (base + i) * nd + c;
-            for (x, &y) in m[start..start + BLOCK].iter_mut().zip(&b) {
+            for (x, &y) in m[start..start + B].iter_mut().zip(&b) {
                 *x -= y;
             }
         }
-        c += BLOCK;
+        c += B;
     }
     if full < nd {
         for &i in active {
