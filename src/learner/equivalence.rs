@@ -336,10 +336,10 @@ const F32_TOL_LONG_TRACES: f64 = 1e-2;
 fn batched_layout_is_bit_identical_for_every_demon_count() {
     // Demon counts that exercise every row shape: no padding (2, 5), padded
     // to whole vectors (20 → 24, 27 → 32), whole register blocks plus a
-    // remainder (24, 40), beyond the register-blocked range (80), as TDC
-    // and GQ(λ).
+    // remainder (24, 40), one wide block of 64 plus a remainder (80),
+    // several wide blocks plus a remainder (200), as TDC and GQ(λ).
     let stream = Recorded::mountain_car(3000, 500, -0.42, 10);
-    for n in [2, 5, 20, 27, 40, 80] {
+    for n in [2, 5, 20, 27, 40, 80, 200] {
         let specs: Vec<(Box<dyn LearnerSpec>, Box<dyn LearnerSpec>)> = vec![
             (
                 Box::new(GqLambda::new(0.1, 0.01, 0.99, 0.6)),
