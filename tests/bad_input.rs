@@ -165,3 +165,96 @@ fn errors_are_typed() {
         other => panic!("expected HordeError::Invalid, got {other:?}"),
     }
 }
+
+/// [`GOOD`] with a `[[demon_grid]]` of the potential `speed` whose `scales`
+/// is `scales` (a TOML value).
+fn with_grid(scales: &str) -> String {
+    GOOD.replace(
+        "[[ensembles]]",
+        &format!("[[demon_grid]]\npotentials = [\"speed\"]\nscales = {scales}\n[[ensembles]]"),
+    )
+}
+
+#[test]
+fn a_generated_scale_range_expands_to_its_list() {
+    let range = "{ from = 1.0, to = 10000.0, count = 5, spacing = \"geometric\" }";
+    let generated = ExperimentConfig::from_toml_str(&with_grid(range), "grid.toml")
+        .unwrap_or_else(|e| panic!("{e}"));
+    let scales = &generated.demon_grid[0].scales;
+    assert_eq!((scales[0], scales[4]), (1.0, 10000.0), "endpoints exact");
+    for (i, &c) in scales.iter().enumerate() {
+        let expected = 10f64.powi(i as i32);
+        assert!((c - expected).abs() <= 1e-12 * expected, "{i}: {c}");
+    }
+    // Read, it is the list: it serialises as one, and a config written
+    // with that list is the same config.
+    let text = generated.to_toml_string().unwrap_or_else(|e| panic!("{e}"));
+    let listed =
+        ExperimentConfig::from_toml_str(&text, "listed.toml").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(listed.demon_grid[0].scales, *scales);
+    // Built: the base, d3 and one demon per scale, then the ensemble.
+    let exp = build(&with_grid(range), "grid.toml").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(exp.policies().len(), 3 + 5);
+
+    let linear = "{ from = -1.0, to = 2.0, count = 4, spacing = \"linear\" }";
+    let c = ExperimentConfig::from_toml_str(&with_grid(linear), "grid.toml")
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(c.demon_grid[0].scales, vec![-1.0, 0.0, 1.0, 2.0]);
+    let one = "{ from = 3.0, to = 7.0, count = 1, spacing = \"geometric\" }";
+    let c = ExperimentConfig::from_toml_str(&with_grid(one), "grid.toml")
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(c.demon_grid[0].scales, vec![3.0]);
+    // The same as JSON.
+    let json = r#"{"from": 1.0, "to": 100.0, "count": 3, "spacing": "geometric"}"#;
+    let r: horde::config::ScaleRange = serde_json::from_str(json).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(r.values(), Ok(vec![1.0, 10.0, 100.0]));
+}
+
+#[test]
+fn a_bad_scale_range_names_the_grid_and_the_key() {
+    let range = |from: &str, to: &str, count: &str, spacing: &str| {
+        with_grid(&format!(
+            "{{ from = {from}, to = {to}, count = {count}, spacing = \"{spacing}\" }}"
+        ))
+    };
+    assert_error_mentions(
+        &range("1.0", "10.0", "0", "geometric"),
+        &[
+            "bad.toml",
+            "demon_grid[0].scales",
+            "count is 0",
+            "1 to 16777216",
+        ],
+    );
+    assert_error_mentions(
+        &range("0.0", "10.0", "3", "geometric"),
+        &[
+            "bad.toml",
+            "demon_grid[0].scales",
+            "from is 0",
+            "> 0",
+            "linear",
+        ],
+    );
+    assert_error_mentions(
+        &range("1.0", "inf", "3", "linear"),
+        &["demon_grid[0].scales", "to is inf", "finite"],
+    );
+    assert_error_mentions(
+        &range("1.0", "10.0", "3", "log"),
+        &["demon_grid[0].scales", "log", "geometric", "linear"],
+    );
+    assert_error_mentions(
+        &with_grid("{ from = 1.0, to = 10.0, n = 3, spacing = \"linear\" }"),
+        &["demon_grid[0].scales", "`n`", "count"],
+    );
+    assert_error_mentions(
+        &with_grid("\"many\""),
+        &[
+            "demon_grid[0].scales",
+            "a list of scales",
+            "from",
+            "spacing",
+        ],
+    );
+}

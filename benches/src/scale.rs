@@ -284,34 +284,17 @@ pub fn step_shape(stream: &Recorded, num_demons: usize) -> StepShape {
 /// [`SCALE_DEMON_COUNTS`]; otherwise the Horde is a little smaller).
 pub fn scale_config(demons: usize, precision: &str, episodes: usize) -> String {
     let per = (demons.saturating_sub(1) / 3).max(1);
-    let scales: Vec<String> = (0..per)
-        .map(|i| {
-            let v = if per == 1 {
-                1.0
-            } else {
-                10f64.powf(4.0 * i as f64 / (per - 1) as f64)
-            };
-            format!("{v:?}")
-        })
-        .collect();
-    let mut text = format!(
+    format!(
         "name = \"mountain_car_{demons}\"\nseed = 2015\n\n[environment]\ntype = \"mountain_car\"\n\n\
          [features]\ntype = \"tile_coder\"\ntilings = 10\ntiles = [10, 10]\n\n\
          [learner]\ntype = \"gq_lambda\"\nalpha = 0.1\nbeta = 0.0001\ngamma = 0.99\nlambda = 0.4\n\
          precision = \"{precision}\"\n\n[behaviour]\ntype = \"uniform_random\"\n\n\
          [potentials.position]\ntype = \"position\"\n[potentials.height]\ntype = \"height\"\n\
          [potentials.speed]\ntype = \"speed\"\n\n[[demons]]\nname = \"base\"\n\n\
-         [[demon_grid]]\npotentials = [\"position\", \"height\", \"speed\"]\nscales = [\n"
-    );
-    for line in scales.chunks(8) {
-        text.push_str("  ");
-        text.push_str(&line.join(", "));
-        text.push_str(",\n");
-    }
-    text.push_str(&format!(
-        "]\n\n[protocol]\nruns = 1\nepisodes = {episodes}\nevaluate_every = {episodes}\nmax_steps = 1000\n"
-    ));
-    text
+         [[demon_grid]]\npotentials = [\"position\", \"height\", \"speed\"]\n\
+         scales = {{ from = 1.0, to = 10000.0, count = {per}, spacing = \"geometric\" }}\n\n\
+         [protocol]\nruns = 1\nepisodes = {episodes}\nevaluate_every = {episodes}\nmax_steps = 1000\n"
+    )
 }
 
 /// Whole-Horde demon-updates per second of [`scale_config`]`(demons,
@@ -496,6 +479,24 @@ mod tests {
             let exp = config.and_then(|c| Experiment::from_config(c, "scale"));
             assert_eq!(exp.map(|e| e.demons().len()).ok(), Some(n), "{text}");
         }
+    }
+
+    #[test]
+    fn the_shipped_65536_demon_config_is_the_benchmarks_horde() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../experiments/scale/mountain_car_65536.toml"
+        );
+        let shipped = ExperimentConfig::load(std::path::Path::new(path));
+        let generated = ExperimentConfig::from_toml_str(&scale_config(65536, "f32", 3), "scale");
+        let (Ok(shipped), Ok(generated)) = (shipped, generated) else {
+            panic!("both configs must parse");
+        };
+        let grid = &shipped.demon_grid[0];
+        assert_eq!(grid.scales.len() * grid.potentials.len() + 1, 65536);
+        // The same experiment, field for field.
+        let text = |c: &ExperimentConfig| c.to_toml_string().unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(text(&shipped), text(&generated));
     }
 
     #[test]
