@@ -223,8 +223,12 @@ fn a_bad_scale_range_names_the_grid_and_the_key() {
             "bad.toml",
             "demon_grid[0].scales",
             "count is 0",
-            "1 to 16777216",
+            "1 to 1048576",
         ],
+    );
+    assert_error_mentions(
+        &range("1.0", "10.0", "2000000", "linear"),
+        &["demon_grid[0].scales", "count is 2000000", "1 to 1048576"],
     );
     assert_error_mentions(
         &range("0.0", "10.0", "3", "geometric"),

@@ -459,9 +459,12 @@ pub enum Spacing {
 }
 
 impl ScaleRange {
-    /// The most scales one range may generate (each becomes a demon per
-    /// potential: far beyond any Horde that fits in memory).
-    pub const MAX_COUNT: usize = 1 << 24;
+    /// The most scales one range may generate: 2²⁰. Each becomes a demon
+    /// per potential, and a million Mountain Car demons already hold ~44 GB
+    /// of f32 learner state, so no Horde that fits in memory needs more;
+    /// the bound keeps a one-line typo from generating billions of demon
+    /// names before the memory plan can refuse the experiment.
+    pub const MAX_COUNT: usize = 1 << 20;
 
     /// The scales, or what is wrong with the range (a message naming the
     /// key and the allowed values).
